@@ -15,6 +15,10 @@ pub enum Error {
         /// What is wrong.
         problem: String,
     },
+    /// A configuration file that does not parse, has an unknown key or a robot that does not
+    /// build; the message names the key.
+    #[error("config: {0}")]
+    Config(String),
     /// An input contained NaN or an infinity.
     #[error("{what} is not finite (NaN or inf)")]
     NotFinite {

@@ -12,6 +12,7 @@
 //! * [`settings`], [`error`].
 #![deny(missing_docs)]
 
+pub mod config;
 pub mod derivatives;
 pub mod envelope;
 pub mod error;
@@ -22,6 +23,7 @@ pub mod problem;
 pub mod reference;
 pub mod settings;
 
+pub use config::{Config, ExecutionMode};
 pub use error::{Error, Result};
 pub use nmpc::{Controller, ControllerSettings, StepInfo, flags};
 pub use orientation::OrientationController;

@@ -38,6 +38,7 @@ use crate::settings::OcpSettings;
 use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_kinematics::{Robot, join, orientation_error, same_hemisphere, split};
 use nmpc_planner::{JointState, Planner};
+use serde::Deserialize;
 use std::time::{Duration, Instant};
 
 /// Bits of [`StepInfo::flags`].
@@ -63,11 +64,17 @@ pub mod flags {
 }
 
 /// Settings of the controller; the defaults reproduce the paper.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// In a configuration file ([`crate::config`]) the loop's own fields form the `[controller]`
+/// table, and `ocp` and `planner` are the top-level `[ocp]` and `[planner]` tables.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ControllerSettings {
-    /// The OCP.
+    /// The OCP (the `[ocp]` table).
+    #[serde(skip)]
     pub ocp: OcpSettings,
-    /// The planner.
+    /// The planner (the `[planner]` table).
+    #[serde(skip)]
     pub planner: nmpc_planner::Settings,
     /// Robot cycle, s. Default 0.004.
     pub cycle: f64,

@@ -24,7 +24,7 @@ pub enum Formulation {
 /// would not move. So `μ_p = 1e4 mm⁻² = 1e10 m⁻²`, while `μ_u` stays `1e4 (rad/s)⁻²` and `μ_q̈`
 /// `1e2 (rad/s²)⁻²`.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct Weights {
     /// Weight of `uᵀu` (joint speeds), `(rad/s)⁻²`.
     pub mu_u: f64,
