@@ -226,6 +226,18 @@ impl Robot {
         }
     }
 
+    /// The range of joint 3 around `q3` in which the elbow keeps its branch: the open interval
+    /// between the two neighbouring elbow singularities (stretched or folded arm, where
+    /// [`Posture::elbow`] is zero), in increasing order. Its length is π.
+    pub fn elbow_interval(&self, q3: f64) -> (f64, f64) {
+        let row = &self.dh()[2];
+        let psi = self.arm_geometry().psi;
+        let n = ((row.theta(q3) + psi) / std::f64::consts::PI).floor();
+        let a = row.joint(n * std::f64::consts::PI - psi);
+        let b = row.joint((n + 1.0) * std::f64::consts::PI - psi);
+        (a.min(b), a.max(b))
+    }
+
     /// Shoulder and elbow quantities of [`Posture`] from the arm frames `{1}, {2}, {3}` in frame 0
     /// (the base transform does not change any sign), the DH angle `θ1` and the sine of the elbow
     /// angle `θ3 + ψ` between upper arm and forearm.
@@ -554,5 +566,30 @@ mod tests {
         assert_eq!(r.branch(&other).elbow, Elbow::Down);
         assert_eq!(r.branch(&other).wrist, Wrist::Flip);
         assert_eq!(r.branch(&other).shoulder, Shoulder::Front);
+    }
+
+    #[test]
+    fn elbow_interval_is_bounded_by_elbow_singularities() {
+        let robot = Robot::staubli_tx2_90();
+        for q3 in [-2.5, -1.0, -0.3, 0.01, 0.375, 1.2, 2.4] {
+            let (lo, hi) = robot.elbow_interval(q3);
+            assert!(lo < q3 && q3 < hi, "{q3} not in ({lo}, {hi})");
+            assert!((hi - lo - std::f64::consts::PI).abs() < 1e-12);
+            // The elbow label is taken relative to the shoulder side; the product is the elbow's
+            // own side of the shoulder-wrist line.
+            let elbow = |q: f64| {
+                let p = robot.posture(&Vector6::new(0.2, 0.4, q, 0.1, 0.5, 0.0));
+                p.elbow * p.shoulder.signum()
+            };
+            assert!(elbow(lo).abs() < 1e-9 && elbow(hi).abs() < 1e-9);
+            let inside = elbow(q3).signum();
+            for s in [0.01, 0.5, 0.99] {
+                assert_eq!(
+                    elbow(lo + s * (hi - lo)).signum(),
+                    inside,
+                    "branch changes inside the interval"
+                );
+            }
+        }
     }
 }

@@ -113,9 +113,10 @@ impl Problem {
         }
     }
 
-    /// `1 - γ`: how much of the barrier value `h` may be lost per interval.
-    fn beta(&self) -> f64 {
-        1.0 - self.settings.sphere_decay
+    /// `(1 - γ)^(h/dt)`: how much of the barrier value `h` may be lost over the interval that
+    /// ends at stage `κ = 1..k`.
+    fn beta(&self, kappa: usize) -> f64 {
+        self.grid.beta[kappa - 1]
     }
 
     /// Centre of slot `j` at stage `κ`.
@@ -127,17 +128,20 @@ impl Problem {
     pub fn objective_at(&mut self, x: &[f64]) -> f64 {
         self.derivatives_at(x);
         let (l, s) = (self.layout, &self.settings);
-        let (dt, w) = (s.dt, s.weights);
+        let (g, w) = (&self.grid, s.weights);
         let mut f = 0.0;
         for kappa in 0..l.k {
             let u = self.u_at(x, kappa as isize);
             let du = u - self.u_at(x, kappa as isize - 1);
-            f += dt * w.mu_u * u.norm_squared() + w.mu_qdd / dt * du.norm_squared();
+            f += g.h[kappa] * w.mu_u * u.norm_squared() + w.mu_qdd * g.acc_weight[kappa] * du.norm_squared();
         }
         for kappa in 1..=l.k {
-            f += dt * w.mu_p * (self.wrist(x, kappa) - self.data.reference[kappa - 1]).norm_squared();
+            f += g.h[kappa - 1] * w.mu_p * (self.wrist(x, kappa) - self.data.reference[kappa - 1]).norm_squared();
             if l.has_slacks() {
-                f += s.sphere_penalty * x[l.slack(kappa)];
+                f += s.sphere_penalty * g.h[kappa - 1] / s.dt * x[l.slack(kappa)];
+            }
+            if l.band_rows {
+                f += s.sphere_penalty * g.h[kappa - 1] / s.dt * x[l.band_slack(kappa)];
             }
         }
         f
@@ -147,32 +151,37 @@ impl Problem {
     pub fn gradient_at(&mut self, x: &[f64], grad: &mut [f64]) {
         self.derivatives_at(x);
         let (l, s) = (self.layout, &self.settings);
-        let (dt, w) = (s.dt, s.weights);
+        let (g, w) = (&self.grid, s.weights);
         grad.fill(0.0);
         for kappa in 0..l.k {
             let u = self.u_at(x, kappa as isize);
             let du = u - self.u_at(x, kappa as isize - 1);
+            let w_a = 2.0 * w.mu_qdd * g.acc_weight[kappa];
             for i in 0..M {
-                grad[l.u(kappa) + i] += 2.0 * dt * w.mu_u * u[i] + 2.0 * w.mu_qdd / dt * du[i];
+                grad[l.u(kappa) + i] += 2.0 * g.h[kappa] * w.mu_u * u[i] + w_a * du[i];
                 if kappa >= 1 {
-                    grad[l.u(kappa - 1) + i] -= 2.0 * w.mu_qdd / dt * du[i];
+                    grad[l.u(kappa - 1) + i] -= w_a * du[i];
                 }
             }
         }
         for kappa in 1..=l.k {
             let e = self.wrist(x, kappa) - self.data.reference[kappa - 1];
+            let w_p = 2.0 * g.h[kappa - 1] * w.mu_p;
             if l.differential() {
                 for i in 0..M {
-                    grad[l.p(kappa) + i] += 2.0 * dt * w.mu_p * e[i];
+                    grad[l.p(kappa) + i] += w_p * e[i];
                 }
             } else {
                 let d = &self.cache.fk[kappa];
                 for j in 0..M {
-                    grad[l.q(kappa) + j] += 2.0 * dt * w.mu_p * e.dot(&d.d1[j]);
+                    grad[l.q(kappa) + j] += w_p * e.dot(&d.d1[j]);
                 }
             }
             if l.has_slacks() {
-                grad[l.slack(kappa)] = s.sphere_penalty;
+                grad[l.slack(kappa)] = s.sphere_penalty * g.h[kappa - 1] / s.dt;
+            }
+            if l.band_rows {
+                grad[l.band_slack(kappa)] = s.sphere_penalty * g.h[kappa - 1] / s.dt;
             }
         }
     }
@@ -180,8 +189,9 @@ impl Problem {
     /// Constraint values at `x`.
     pub fn constraints_at(&mut self, x: &[f64], g: &mut [f64]) {
         self.derivatives_at(x);
-        let (l, dt) = (self.layout, self.settings.dt);
+        let l = self.layout;
         for kappa in 0..l.k {
+            let dt = self.grid.h[kappa];
             let u = self.u_at(x, kappa as isize);
             let r = l.row_dynamics(kappa);
             let dq = vec3(x, l.q(kappa + 1)) - vec3(x, l.q(kappa)) - u * dt;
@@ -197,13 +207,14 @@ impl Problem {
                 g[r..r + M].copy_from_slice(dq.as_slice());
             }
             let (u1, u2) = (self.u_at(x, kappa as isize - 1), self.u_at(x, kappa as isize - 2));
-            let acc = (u - u1) / dt;
-            let jerk = (u - u1 * 2.0 + u2) / (dt * dt);
+            let acc = (u - u1) * self.grid.acc[kappa];
+            let [j0, j1, j2] = self.grid.jerk[kappa];
+            let jerk = u * j0 + u1 * j1 + u2 * j2;
             g[l.row_acceleration(kappa)..l.row_acceleration(kappa) + M].copy_from_slice(acc.as_slice());
             g[l.row_jerk(kappa)..l.row_jerk(kappa) + M].copy_from_slice(jerk.as_slice());
         }
-        let beta = self.beta();
         for kappa in 1..=l.k {
+            let beta = self.beta(kappa);
             let (p, before) = (self.wrist(x, kappa), self.wrist(x, kappa - 1));
             let slack = if l.has_slacks() { x[l.slack(kappa)] } else { 0.0 };
             for j in 0..l.spheres {
@@ -212,7 +223,9 @@ impl Problem {
                 g[l.row_sphere(kappa, j)] = h - beta * h_before + slack;
             }
             if l.band_rows {
-                g[l.row_band(kappa)] = p.z;
+                let b = x[l.band_slack(kappa)];
+                g[l.row_band(kappa)] = p.z + b;
+                g[l.row_band(kappa) + 1] = p.z - b;
             }
         }
     }
@@ -220,8 +233,9 @@ impl Problem {
     /// Emits the constraint Jacobian at `x` into `sink`, always in the same order.
     pub(crate) fn jacobian_into(&mut self, x: &[f64], sink: &mut Sink<'_>) {
         self.derivatives_at(x);
-        let (l, dt) = (self.layout, self.settings.dt);
+        let l = self.layout;
         for kappa in 0..l.k {
+            let dt = self.grid.h[kappa];
             let r = l.row_dynamics(kappa);
             let qr = if l.differential() { r + M } else { r };
             for i in 0..M {
@@ -252,19 +266,20 @@ impl Problem {
             }
             for i in 0..M {
                 let (ra, rj) = (l.row_acceleration(kappa) + i, l.row_jerk(kappa) + i);
-                sink.add(ra, l.u(kappa) + i, 1.0 / dt);
-                sink.add(rj, l.u(kappa) + i, 1.0 / (dt * dt));
+                let (a, [j0, j1, j2]) = (self.grid.acc[kappa], self.grid.jerk[kappa]);
+                sink.add(ra, l.u(kappa) + i, a);
+                sink.add(rj, l.u(kappa) + i, j0);
                 if kappa >= 1 {
-                    sink.add(ra, l.u(kappa - 1) + i, -1.0 / dt);
-                    sink.add(rj, l.u(kappa - 1) + i, -2.0 / (dt * dt));
+                    sink.add(ra, l.u(kappa - 1) + i, -a);
+                    sink.add(rj, l.u(kappa - 1) + i, j1);
                 }
                 if kappa >= 2 {
-                    sink.add(rj, l.u(kappa - 2) + i, 1.0 / (dt * dt));
+                    sink.add(rj, l.u(kappa - 2) + i, j2);
                 }
             }
         }
-        let beta = self.beta();
         for kappa in 1..=l.k {
+            let beta = self.beta(kappa);
             for j in 0..l.spheres {
                 let r = l.row_sphere(kappa, j);
                 for (stage, factor) in [(kappa, 1.0), (kappa - 1, -beta)] {
@@ -283,9 +298,16 @@ impl Problem {
                 sink.add(r, l.slack(kappa), 1.0);
             }
             if l.band_rows {
-                let d = &self.cache.fk[kappa];
-                for i in 0..M {
-                    sink.add(l.row_band(kappa), l.q(kappa) + i, d.d1[i].z);
+                for (row, sign) in [(l.row_band(kappa), 1.0), (l.row_band(kappa) + 1, -1.0)] {
+                    if l.differential() {
+                        sink.add(row, l.p(kappa) + 2, 1.0);
+                    } else {
+                        let d = &self.cache.fk[kappa];
+                        for i in 0..M {
+                            sink.add(row, l.q(kappa) + i, d.d1[i].z);
+                        }
+                    }
+                    sink.add(row, l.band_slack(kappa), sign);
                 }
             }
         }
@@ -295,25 +317,28 @@ impl Problem {
     pub(crate) fn hessian_into(&mut self, x: &[f64], sigma: f64, lambda: &[f64], sink: &mut Sink<'_>) {
         self.derivatives_at(x);
         let (l, s) = (self.layout, &self.settings);
-        let (dt, w) = (s.dt, s.weights);
+        let (g, w) = (&self.grid, s.weights);
         // Cost: inputs and their differences.
         for kappa in 0..l.k {
-            let next = if kappa + 1 < l.k { 1.0 } else { 0.0 };
+            let next = if kappa + 1 < l.k { g.acc_weight[kappa + 1] } else { 0.0 };
             for i in 0..M {
-                let diag = 2.0 * dt * w.mu_u + 2.0 * w.mu_qdd / dt * (1.0 + next);
+                let diag = 2.0 * g.h[kappa] * w.mu_u + 2.0 * w.mu_qdd * (g.acc_weight[kappa] + next);
                 sink.add_sym(l.u(kappa) + i, l.u(kappa) + i, sigma * diag);
                 if kappa >= 1 {
-                    sink.add_sym(l.u(kappa) + i, l.u(kappa - 1) + i, -sigma * 2.0 * w.mu_qdd / dt);
+                    sink.add_sym(
+                        l.u(kappa) + i,
+                        l.u(kappa - 1) + i,
+                        -sigma * 2.0 * w.mu_qdd * g.acc_weight[kappa],
+                    );
                 }
             }
         }
         // Cost and constraints on the wrist point of each stage: the cost (stages 1..k), the
         // barrier rows κ (coefficient 1) and κ + 1 (coefficient -β) of every sphere, the band.
-        let beta = self.beta();
         for kappa in 0..=l.k {
             let p = self.wrist(x, kappa);
             let (mut weight_pp, mut first) = if kappa >= 1 {
-                let w_p = sigma * 2.0 * dt * w.mu_p;
+                let w_p = sigma * 2.0 * g.h[kappa - 1] * w.mu_p;
                 (w_p, (p - self.data.reference[kappa - 1]) * w_p)
             } else {
                 (0.0, Vector3::zeros())
@@ -329,7 +354,8 @@ impl Problem {
                 } else {
                     0.0
                 };
-                let lam = own - beta * next;
+                let next = if kappa < l.k { self.beta(kappa + 1) * next } else { 0.0 };
+                let lam = own - next;
                 weight_pp += 2.0 * lam;
                 first += (p - self.center(kappa, j)) * (2.0 * lam);
             }
@@ -341,7 +367,7 @@ impl Problem {
                 // ∇²_q φ(p(q)) = J^T (∇²φ) J + Σ_m (∇φ)_m ∇² p_m with ∇²φ = weight_pp I.
                 let d = &self.cache.fk[kappa];
                 let band = if l.band_rows && kappa >= 1 {
-                    lambda[l.row_band(kappa)]
+                    lambda[l.row_band(kappa)] + lambda[l.row_band(kappa) + 1]
                 } else {
                     0.0
                 };
@@ -356,6 +382,7 @@ impl Problem {
         // (10d) dynamics: λᵀ g_p = ... - dt/6 Σ_s w_s G_s.
         if l.differential() {
             for kappa in 0..l.k {
+                let dt = g.h[kappa];
                 let u = vec3(x, l.u(kappa));
                 let lam = vec3(lambda, l.row_dynamics(kappa));
                 let (mut hqq, mut hqu, mut huu) = ([[0.0; M]; M], [[0.0; M]; M], [[0.0; M]; M]);

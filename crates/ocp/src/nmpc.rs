@@ -94,6 +94,10 @@ pub struct ControllerSettings {
     /// proportional loop: while `{m}` turns at a few rad/s its orientation error lags by about
     /// `ω / K`, and near a wrist singularity `J_rotᵀ` cannot correct it at all.
     pub orientation_feedforward: bool,
+    /// Braking acceleration of eq. (13)'s rate cap, as a fraction of each wrist joint's
+    /// acceleration limit ([`OrientationController::with_braking`]); 0 gives the paper's plain
+    /// law. Default 0.5, leaving the other half for the jerk-limited ramps and the feed-forward.
+    pub orientation_braking: f64,
 }
 
 impl Default for ControllerSettings {
@@ -108,6 +112,7 @@ impl Default for ControllerSettings {
             max_failures: 3,
             deviation_tolerance: 0.05,
             orientation_feedforward: true,
+            orientation_braking: 0.5,
         }
     }
 }
@@ -152,6 +157,9 @@ impl ControllerSettings {
                 format!("{} s must be positive", self.solve_deadline),
             );
         }
+        if !(self.orientation_braking.is_finite() && (0.0..=1.0).contains(&self.orientation_braking)) {
+            return bad("controller.orientation_braking", "must be in [0, 1]".into());
+        }
         if !positive(self.deviation_tolerance) {
             return bad("controller.deviation_tolerance", "must be positive".into());
         }
@@ -195,6 +203,9 @@ pub struct StepInfo {
 #[derive(Debug, Clone)]
 struct Solution {
     t0: f64,
+    /// Intervals of the fine grid: commands are read off them only (the coarse tail is
+    /// foresight, not a plan to execute).
+    fine: usize,
     q: Vec<Vector3<f64>>,
     u: Vec<Vector3<f64>>,
     /// `u_{-1}`, the input before the horizon.
@@ -213,7 +224,7 @@ impl Solution {
 
     /// Commanded `q_m`, velocity and acceleration at `t`, or `None` past the horizon.
     fn at(&self, t: f64, dt: f64) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
-        let k = self.u.len();
+        let k = self.fine;
         let s = (t - self.t0) / dt;
         if !(-1e-9..=k as f64 + 1e-9).contains(&s) {
             return None;
@@ -302,16 +313,18 @@ impl Controller {
             field: "controller.cycle",
             problem: e.to_string(),
         })?;
-        let k = settings.ocp.intervals;
+        let k = settings.ocp.intervals + settings.ocp.tail_intervals;
         let empty = Solution {
             u_before: Vector3::zeros(),
             t0: 0.0,
+            fine: settings.ocp.intervals,
             q: vec![Vector3::zeros(); k + 1],
             u: vec![Vector3::zeros(); k],
             soft: false,
         };
         let mut c = Self {
-            orientation: OrientationController::new(settings.orientation_gain),
+            orientation: OrientationController::new(settings.orientation_gain)
+                .with_braking(split(&robot.limits().acceleration).1 * settings.orientation_braking),
             robot,
             planner,
             solver,
@@ -563,7 +576,6 @@ impl Controller {
     fn solve(&mut self, t: f64) -> (bool, u32) {
         let mut flags = 0;
         let dt = self.settings.ocp.dt;
-        let k = self.settings.ocp.intervals;
         let (q0, _) = split(&self.envelope.position());
         // The inputs before the horizon, consistent with the executed command (the B-spline
         // relations at the start of a horizon: velocity ½(u_{-1} + u_0), acceleration
@@ -573,8 +585,9 @@ impl Controller {
         let (a, _) = split(&self.envelope.acceleration());
         let u1 = v - a * (0.5 * dt);
         let u_prev = [u1, u1 - a * dt];
-        for kappa in 1..=k {
-            self.reference_buffer[kappa - 1] = self.reference.wrist_point(&self.robot, t + kappa as f64 * dt);
+        let tau = self.solver.nlp().stage_times();
+        for (r, tau) in self.reference_buffer.iter_mut().zip(&tau[1..]) {
+            *r = self.reference.wrist_point(&self.robot, t + tau);
         }
         let set =
             self.solver
@@ -645,8 +658,7 @@ impl Controller {
 
     /// The initial guess from the reference, shifted to start at the current command.
     fn cold_guess(&mut self, t: f64, q0: &Vector3<f64>) {
-        let dt = self.settings.ocp.dt;
-        let k = self.settings.ocp.intervals;
+        let k = self.solver.nlp().intervals();
         let (r0, _) = split(&self.reference.position(t));
         let lim = self.robot.limits();
         let mut q = [Vector3::zeros(); 2];
@@ -655,12 +667,14 @@ impl Controller {
         point.z_u.fill(0.0);
         point.lambda.fill(0.0);
         for kappa in 0..=k {
-            let (r, _) = split(&self.reference.position(t + kappa as f64 * dt));
+            let tau = self.solver.nlp().stage_times();
+            let (r, _) = split(&self.reference.position(t + tau[kappa]));
             q[kappa % 2] =
                 Vector3::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]));
             if kappa > 0 {
                 let u = Vector3::from_fn(|i, _| {
-                    ((q[kappa % 2][i] - q[(kappa - 1) % 2][i]) / dt).clamp(-lim.velocity[i], lim.velocity[i])
+                    let h = tau[kappa] - tau[kappa - 1];
+                    ((q[kappa % 2][i] - q[(kappa - 1) % 2][i]) / h).clamp(-lim.velocity[i], lim.velocity[i])
                 });
                 self.solver
                     .nlp()

@@ -3,13 +3,16 @@
 //! Multiple shooting over `k` intervals of length `dt`, stages `κ = 0..k` at `τ_κ = t_0 + κ dt`.
 //!
 //! **Variables**, stage by stage (`x_κ` the state, `u_κ` the input, held over interval `κ`):
-//! `[x_0, u_0, x_1, u_1, …, x_{k-1}, u_{k-1}, x_k, s_1, …, s_k]`.
+//! `[x_0, u_0, x_1, u_1, …, x_{k-1}, u_{k-1}, x_k, s_1, …, s_k, b_1, …, b_k]`.
 //! * [`Formulation::Differential`] (10d): `x = [p, q_m]` (6);
 //! * [`Formulation::Direct`]: `x = q_m` (3), and `p = p_w^ζ(q_m)` by forward kinematics;
 //! * `s_κ ≥ 0`: one slack per stage shared by that stage's sphere constraints (exact L1 penalty);
-//!   present only when the problem has sphere slots.
+//!   present only when the problem has sphere slots;
+//! * `b_κ ≥ 0`: one slack per stage for the two height band rows (exact L1 penalty), present
+//!   when the problem has the band.
 //!
-//! `x_0` is fixed by its bounds to the measured state. `u` is bounded by (10a), `q_m` by (10e).
+//! `x_0` is fixed by its bounds to the measured state. `u` is bounded by (10a), `q_m` by (10e);
+//! `q_3` also stays `elbow_margin` inside the elbow branch it starts in.
 //!
 //! **Constraints**, in this row order:
 //! 1. dynamics, interval `κ = 0..k-1`: `q_{κ+1} - q_κ - dt u_κ = 0` and, for (10d),
@@ -25,8 +28,11 @@
 //!    With `γ = 1` this is the paper's `h_κ ≥ 0`; with `γ < 1` the distance may shrink only
 //!    geometrically, which keeps `h > 0` for all time (not only over the horizon) whenever the
 //!    constraint is feasible. An empty slot has both bounds infinite;
-//! 5. (direct formulation only) height band (10g), `κ = 1..k`: `z_min ≤ p_z(q_κ) ≤ z_max`.
-//!    In (10d) the band is a bound on the state `p_z` instead.
+//! 5. height band (10g), `κ = 1..k`, two rows: `p_z + b_κ ≥ z_min` and `p_z - b_κ ≤ z_max` (with
+//!    `p_z` the state in (10d), forward kinematics in the direct form). Soft like the spheres,
+//!    with its own slack (a sphere's, in m², would give the band room whenever a sphere is soft): a hard band can make the OCP infeasible (the wrist cannot always brake
+//!    its vertical speed within the horizon once a detour has pushed it to the edge), and an
+//!    infeasible OCP stops the arm, which leaves the band anyway.
 //!
 //! **Cost** (10b)–(10c), the integral by the rectangle rule:
 //! `Σ_{κ<k} dt [μ_u |u_κ|² + μ_q̈ |(u_κ - u_{κ-1})/dt|²] + Σ_{κ=1..k} dt μ_p |p_des(τ_κ) - p_κ|² + ρ Σ s_κ`.
@@ -90,7 +96,7 @@ pub(crate) struct Layout {
     pub q_in_x: usize,
     /// Sphere slots per stage.
     pub spheres: usize,
-    /// Whether band rows exist (direct formulation with a band).
+    /// Whether band rows exist (two per stage: lower and upper).
     pub band_rows: bool,
 }
 
@@ -101,11 +107,11 @@ impl Layout {
             Formulation::Direct => (M, 0),
         };
         Self {
-            k: s.intervals,
+            k: s.intervals + s.tail_intervals,
             nx,
             q_in_x,
             spheres: s.max_spheres,
-            band_rows: s.height_band && s.formulation == Formulation::Direct,
+            band_rows: s.height_band,
         }
     }
 
@@ -128,7 +134,7 @@ impl Layout {
     pub fn u(&self, kappa: usize) -> usize {
         self.x(kappa) + self.nx
     }
-    /// Whether the problem has slacks (and sphere rows).
+    /// Whether the problem has sphere slacks (and sphere rows).
     pub fn has_slacks(&self) -> bool {
         self.spheres > 0
     }
@@ -136,8 +142,12 @@ impl Layout {
     pub fn slack(&self, kappa: usize) -> usize {
         self.x(self.k) + self.nx + kappa - 1
     }
+    /// The band slack of stage `κ = 1..k` (after the sphere slacks).
+    pub fn band_slack(&self, kappa: usize) -> usize {
+        self.x(self.k) + self.nx + if self.has_slacks() { self.k } else { 0 } + kappa - 1
+    }
     pub fn variables(&self) -> usize {
-        self.x(self.k) + self.nx + if self.has_slacks() { self.k } else { 0 }
+        self.x(self.k) + self.nx + if self.has_slacks() { self.k } else { 0 } + if self.band_rows { self.k } else { 0 }
     }
     pub fn row_dynamics(&self, kappa: usize) -> usize {
         kappa * self.nx
@@ -152,12 +162,70 @@ impl Layout {
     pub fn row_sphere(&self, kappa: usize, j: usize) -> usize {
         self.k * (self.nx + 2 * M) + (kappa - 1) * self.spheres + j
     }
-    /// Band row of stage `κ = 1..k` (direct formulation).
+    /// Lower band row of stage `κ = 1..k`; the upper one follows it.
     pub fn row_band(&self, kappa: usize) -> usize {
-        self.k * (self.nx + 2 * M + self.spheres) + kappa - 1
+        self.k * (self.nx + 2 * M + self.spheres) + 2 * (kappa - 1)
     }
     pub fn constraints(&self) -> usize {
-        self.k * (self.nx + 2 * M + self.spheres) + if self.band_rows { self.k } else { 0 }
+        self.k * (self.nx + 2 * M + self.spheres) + if self.band_rows { 2 * self.k } else { 0 }
+    }
+}
+
+/// The time grid of the horizon and the coefficients of every discrete difference on it.
+///
+/// `intervals` fine intervals of `dt`, then `tail_intervals` coarse ones of `tail_dt`, so that
+/// the prediction can reach past the braking time of the arm without the cost of a fine grid
+/// all the way (module docs). On a uniform grid every coefficient reduces to the paper's
+/// `1/dt`, `1/dt²`.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Grid {
+    /// Interval lengths `h_κ`, `κ = 0..k`.
+    pub h: Vec<f64>,
+    /// Stage offsets `τ_κ - τ_0`, `κ = 0..=k`.
+    pub tau: Vec<f64>,
+    /// Acceleration row `κ`: `a_κ = (u_κ - u_{κ-1}) / c_κ`, `c_κ = (h_κ + h_{κ-1}) / 2`; this is
+    /// `1 / c_κ`.
+    pub acc: Vec<f64>,
+    /// Jerk row `κ`: `(a_κ - a_{κ-1}) / e_κ`, `e_κ = (c_κ + c_{κ-1}) / 2`, as coefficients of
+    /// `[u_κ, u_{κ-1}, u_{κ-2}]`.
+    pub jerk: Vec<[f64; 3]>,
+    /// Cost weight of `|u_κ - u_{κ-1}|²` per `μ_q̈`: `h_κ a_κ²` gives `h_κ / c_κ²`.
+    pub acc_weight: Vec<f64>,
+    /// Barrier factor of sphere row `κ = 1..k` (index `κ - 1`): `(1 - γ)^(h_{κ-1} / dt)`.
+    pub beta: Vec<f64>,
+}
+
+impl Grid {
+    fn new(s: &OcpSettings) -> Self {
+        let k = s.intervals + s.tail_intervals;
+        let h: Vec<f64> = (0..k)
+            .map(|kappa| if kappa < s.intervals { s.dt } else { s.tail_dt })
+            .collect();
+        // Before the horizon the robot ran on the fine grid.
+        let h_at = |kappa: isize| if kappa < 0 { s.dt } else { h[kappa as usize] };
+        let c_at = |kappa: isize| 0.5 * (h_at(kappa) + h_at(kappa - 1));
+        let mut tau = vec![0.0; k + 1];
+        for kappa in 0..k {
+            tau[kappa + 1] = tau[kappa] + h[kappa];
+        }
+        let acc = (0..k as isize).map(|kappa| 1.0 / c_at(kappa)).collect();
+        let jerk = (0..k as isize)
+            .map(|kappa| {
+                let (c0, c1) = (c_at(kappa), c_at(kappa - 1));
+                let e = 0.5 * (c0 + c1);
+                [1.0 / (c0 * e), -(1.0 / c0 + 1.0 / c1) / e, 1.0 / (c1 * e)]
+            })
+            .collect();
+        let acc_weight = (0..k as isize).map(|kappa| h_at(kappa) / c_at(kappa).powi(2)).collect();
+        let beta = h.iter().map(|hk| (1.0 - s.sphere_decay).powf(hk / s.dt)).collect();
+        Self {
+            h,
+            tau,
+            acc,
+            jerk,
+            acc_weight,
+            beta,
+        }
     }
 }
 
@@ -184,6 +252,7 @@ pub struct Problem {
     pub(crate) robot: Robot,
     pub(crate) settings: OcpSettings,
     pub(crate) layout: Layout,
+    pub(crate) grid: Grid,
     /// Widening of every sphere radius, `d_f + sqrt(a_e² + d_e²)`.
     pub(crate) widening: f64,
     pub(crate) data: Instance,
@@ -207,12 +276,14 @@ impl Problem {
     pub fn new(robot: Robot, settings: OcpSettings) -> Result<Self> {
         settings.validate()?;
         let layout = Layout::new(&settings);
+        let grid = Grid::new(&settings);
         let k = layout.k;
         let widening = robot.wrist_reach();
         let mut p = Self {
             robot,
             settings,
             layout,
+            grid,
             widening,
             data: Instance {
                 t0: 0.0,
@@ -247,6 +318,16 @@ impl Problem {
     /// The current data.
     pub fn instance(&self) -> &Instance {
         &self.data
+    }
+
+    /// Stage times relative to `τ_0`, `κ = 0..=k` (fine grid, then the coarse tail), s.
+    pub fn stage_times(&self) -> &[f64] {
+        &self.grid.tau
+    }
+
+    /// Number of intervals `k` of the whole horizon (fine and tail).
+    pub fn intervals(&self) -> usize {
+        self.layout.k
     }
 
     /// Number of variables.
@@ -307,13 +388,13 @@ impl Problem {
             *slot = spheres.get(j).copied();
         }
         d.band = band;
-        let (k, slots, dt) = (self.layout.k, self.layout.spheres, self.settings.dt);
+        let (k, slots) = (self.layout.k, self.layout.spheres);
         for j in 0..slots {
             let sphere = self.data.spheres[j];
             self.radii2[j] = sphere.map_or(0.0, |s| (s.radius + self.widening).powi(2));
             for kappa in 0..=k {
                 self.centers[kappa * slots + j] =
-                    sphere.map_or(Vector3::zeros(), |s| s.center_at(t0 + kappa as f64 * dt));
+                    sphere.map_or(Vector3::zeros(), |s| s.center_at(t0 + self.grid.tau[kappa]));
             }
         }
         self.cache.invalidate();
@@ -327,28 +408,32 @@ impl Problem {
         let d = &self.data;
         let p0 = self.robot.wrist_point(&d.q0);
         let z0 = p0.z;
+        // The elbow stays in the branch it starts in (a margin away from the stretched or
+        // folded arm, where J_trans is singular): a detour must not flip it, which would leave the
+        // wrist joints a different, possibly unreachable, orientation to make up.
+        let elbow = {
+            let (lo, hi) = self.robot.elbow_interval(d.q0[2]);
+            let margin = self.settings.elbow_margin;
+            ((lo + margin).min(d.q0[2]), (hi - margin).max(d.q0[2]))
+        };
         x_l.fill(-INFINITY);
         x_u.fill(INFINITY);
         for kappa in 0..=l.k {
             for i in 0..M {
                 let (lo, hi) = if kappa == 0 {
                     (d.q0[i], d.q0[i])
+                } else if i == 2 {
+                    (lim.position_min[i].max(elbow.0), lim.position_max[i].min(elbow.1))
                 } else {
                     (lim.position_min[i], lim.position_max[i])
                 };
                 x_l[l.q(kappa) + i] = lo;
                 x_u[l.q(kappa) + i] = hi;
             }
-            if l.differential() {
-                if kappa == 0 {
-                    for i in 0..M {
-                        x_l[l.p(0) + i] = p0[i];
-                        x_u[l.p(0) + i] = p0[i];
-                    }
-                } else if self.settings.height_band {
-                    let (lo, hi) = self.band_at(kappa, z0);
-                    x_l[l.p(kappa) + 2] = lo;
-                    x_u[l.p(kappa) + 2] = hi;
+            if l.differential() && kappa == 0 {
+                for i in 0..M {
+                    x_l[l.p(0) + i] = p0[i];
+                    x_u[l.p(0) + i] = p0[i];
                 }
             }
             if kappa < l.k {
@@ -359,6 +444,9 @@ impl Problem {
             }
             if kappa >= 1 && l.has_slacks() {
                 x_l[l.slack(kappa)] = 0.0;
+            }
+            if kappa >= 1 && l.band_rows {
+                x_l[l.band_slack(kappa)] = 0.0;
             }
         }
         g_l.fill(0.0);
@@ -380,7 +468,9 @@ impl Problem {
             }
             if l.band_rows {
                 let r = l.row_band(kappa);
-                (g_l[r], g_u[r]) = self.band_at(kappa, z0);
+                let (lo, hi) = self.band_at(kappa, z0);
+                (g_l[r], g_u[r]) = (lo, INFINITY);
+                (g_l[r + 1], g_u[r + 1]) = (-INFINITY, hi);
             }
         }
     }
@@ -390,7 +480,7 @@ impl Problem {
     /// pushed out of the band is brought back instead of making every later OCP infeasible.
     fn band_at(&self, kappa: usize, z0: f64) -> (f64, f64) {
         let (z_min, z_max) = self.data.band;
-        let beta = (1.0 - self.settings.sphere_decay).powi(kappa as i32);
+        let beta = (1.0 - self.settings.sphere_decay).powf(self.grid.tau[kappa] / self.settings.dt);
         let lo = z_min - (z_min - z0).max(0.0) * beta;
         let hi = z_max + (z0 - z_max).max(0.0) * beta;
         (lo.max(-INFINITY), hi.min(INFINITY))
@@ -436,13 +526,14 @@ impl Problem {
             return;
         }
         let l = self.layout;
-        let dt = self.settings.dt;
         let q = |kappa: usize| Vector3::new(x[l.q(kappa)], x[l.q(kappa) + 1], x[l.q(kappa) + 2]);
         if l.differential() {
             for kappa in 0..l.k {
                 let u = Vector3::new(x[l.u(kappa)], x[l.u(kappa) + 1], x[l.u(kappa) + 2]);
                 for (s, c) in crate::derivatives::RK_NODES.iter().enumerate() {
-                    self.cache.rk[kappa][s] = self.robot.wrist_point_derivatives(&(q(kappa) + u * (c * dt)));
+                    self.cache.rk[kappa][s] = self
+                        .robot
+                        .wrist_point_derivatives(&(q(kappa) + u * (c * self.grid.h[kappa])));
                 }
             }
         } else {
@@ -455,31 +546,66 @@ impl Problem {
 }
 
 impl Problem {
-    /// Shifts a primal-dual point by `shift` stages (the receding horizon moved by `shift dt`):
-    /// stage `κ` takes stage `κ + shift`, and the tail repeats the last stage. Variables and their
-    /// bound multipliers, and each row's multiplier, move with their stage.
+    /// Shifts a primal-dual point by `shift` fine stages (the receding horizon moved by
+    /// `shift dt`): stage `κ` takes the old point at time `τ_κ + shift dt`, states linearly
+    /// interpolated between the old stages (exact on the fine grid, where the times coincide),
+    /// inputs and row multipliers from the old interval that contains that time, slacks and bound
+    /// multipliers from the nearest old stage. Past the end of the old horizon the last input is
+    /// continued and integrated, so that the tail of the guess satisfies the dynamics instead of
+    /// standing still.
     pub fn shift_point(&self, src: &Point, dst: &mut Point, shift: usize) {
-        let l = &self.layout;
+        let (l, g) = (&self.layout, &self.grid);
         let k = l.k;
-        let stage = |kappa: usize| (kappa + shift).min(k);
-        let interval = |kappa: usize| (kappa + shift).min(k - 1);
-        for (d, s) in [(&mut dst.x, &src.x), (&mut dst.z_l, &src.z_l), (&mut dst.z_u, &src.z_u)] {
+        let offset = shift as f64 * self.settings.dt;
+        let end = g.tau[k];
+        // The old interval `i` that contains time `t` (clamped to the old horizon) and the
+        // fraction of it before `t`.
+        let locate = |t: f64| -> (usize, f64) {
+            if t >= end - 1e-12 {
+                return (k - 1, 1.0);
+            }
+            let i = g
+                .tau
+                .partition_point(|&tau| tau <= t + 1e-12)
+                .saturating_sub(1)
+                .min(k - 1);
+            (i, ((t - g.tau[i]) / g.h[i]).clamp(0.0, 1.0))
+        };
+        let nearest = |(i, frac): (usize, f64)| if frac > 0.5 { i + 1 } else { i };
+        for (d, s, interpolate) in [
+            (&mut dst.x, &src.x, true),
+            (&mut dst.z_l, &src.z_l, false),
+            (&mut dst.z_u, &src.z_u, false),
+        ] {
             for kappa in 0..=k {
-                let (to, from) = (l.x(kappa), l.x(stage(kappa)));
-                d[to..to + l.nx].copy_from_slice(&s[from..from + l.nx]);
+                let (i, frac) = locate(g.tau[kappa] + offset);
+                let to = l.x(kappa);
+                if interpolate && frac > 1e-9 && frac < 1.0 - 1e-9 {
+                    let (a, b) = (l.x(i), l.x(i + 1));
+                    for m in 0..l.nx {
+                        d[to + m] = s[a + m] * (1.0 - frac) + s[b + m] * frac;
+                    }
+                } else {
+                    let from = l.x(nearest((i, frac)));
+                    d[to..to + l.nx].copy_from_slice(&s[from..from + l.nx]);
+                }
                 if kappa < k {
-                    let (to, from) = (l.u(kappa), l.u(interval(kappa)));
+                    let (to, from) = (l.u(kappa), l.u(i));
                     d[to..to + M].copy_from_slice(&s[from..from + M]);
                 }
                 if kappa >= 1 && l.has_slacks() {
-                    d[l.slack(kappa)] = s[l.slack(stage(kappa))];
+                    d[l.slack(kappa)] = s[l.slack(nearest((i, frac)).max(1))];
+                }
+                if kappa >= 1 && l.band_rows {
+                    d[l.band_slack(kappa)] = s[l.band_slack(nearest((i, frac)).max(1))];
                 }
             }
         }
-        // Past the end of the old horizon, continue with the last input, integrated, so that the
-        // tail of the guess satisfies the dynamics instead of standing still.
         let lim = self.robot.limits();
-        for kappa in (k + 1).saturating_sub(shift).max(1)..=k {
+        for kappa in 1..=k {
+            if g.tau[kappa] + offset <= end + 1e-12 {
+                continue;
+            }
             let q_prev = Vector3::new(
                 dst.x[l.q(kappa - 1)],
                 dst.x[l.q(kappa - 1) + 1],
@@ -491,27 +617,30 @@ impl Problem {
                 dst.x[l.u(kappa - 1) + 2],
             );
             let q = Vector3::from_fn(|i, _| {
-                (q_prev[i] + self.settings.dt * u[i]).clamp(lim.position_min[i], lim.position_max[i])
+                (q_prev[i] + g.h[kappa - 1] * u[i]).clamp(lim.position_min[i], lim.position_max[i])
             });
             self.write_guess(&mut dst.x, kappa, &q, None);
         }
         let (d, s) = (&mut dst.lambda, &src.lambda);
         for kappa in 0..k {
+            let (i, _) = locate(g.tau[kappa] + offset);
             for (row, n) in [
                 (Layout::row_dynamics as fn(&Layout, usize) -> usize, l.nx),
                 (Layout::row_acceleration, M),
                 (Layout::row_jerk, M),
             ] {
-                let (to, from) = (row(l, kappa), row(l, interval(kappa)));
+                let (to, from) = (row(l, kappa), row(l, i));
                 d[to..to + n].copy_from_slice(&s[from..from + n]);
             }
         }
         for kappa in 1..=k {
+            let from = nearest(locate(g.tau[kappa] + offset)).max(1);
             for j in 0..l.spheres {
-                d[l.row_sphere(kappa, j)] = s[l.row_sphere(stage(kappa), j)];
+                d[l.row_sphere(kappa, j)] = s[l.row_sphere(from, j)];
             }
             if l.band_rows {
-                d[l.row_band(kappa)] = s[l.row_band(stage(kappa))];
+                let (to, from) = (l.row_band(kappa), l.row_band(from));
+                d[to..to + 2].copy_from_slice(&s[from..from + 2]);
             }
         }
     }
@@ -527,13 +656,16 @@ impl Problem {
         }
     }
 
-    /// The largest sphere slack in `x` (0 without slacks), m².
+    /// The largest sphere slack (m²) or band slack (m) in `x`; 0 without slacks.
     pub fn max_slack(&self, x: &[f64]) -> f64 {
         let l = &self.layout;
-        if !l.has_slacks() {
-            return 0.0;
-        }
-        (1..=l.k).map(|kappa| x[l.slack(kappa)]).fold(0.0, f64::max)
+        (1..=l.k)
+            .flat_map(|kappa| {
+                let sphere = l.has_slacks().then(|| x[l.slack(kappa)]);
+                let band = l.band_rows.then(|| x[l.band_slack(kappa)]);
+                sphere.into_iter().chain(band)
+            })
+            .fold(0.0, f64::max)
     }
 
     /// Writes a primal guess for stage `κ`: `q_m`, the wrist point by forward kinematics (10d),
@@ -549,6 +681,9 @@ impl Problem {
         }
         if kappa >= 1 && l.has_slacks() {
             x[l.slack(kappa)] = 0.0;
+        }
+        if kappa >= 1 && l.band_rows {
+            x[l.band_slack(kappa)] = 0.0;
         }
     }
 }

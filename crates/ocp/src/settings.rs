@@ -52,8 +52,21 @@ pub struct OcpSettings {
     pub formulation: Formulation,
     /// Interval length `dt`, s. Default 0.010 (the paper's).
     pub dt: f64,
-    /// Number of intervals `k` (the prediction horizon is `k dt`). Default 10 (the paper's N1).
+    /// Number of intervals `k` of length `dt` (the paper's prediction horizon is `k dt`).
+    /// Default 10 (the paper's N1).
     pub intervals: usize,
+    /// Coarse intervals of `tail_dt` appended after the `intervals` fine ones. The paper's 0.1 s
+    /// horizon is shorter than the arm's braking time (about 0.5 s at full speed within the
+    /// acceleration and jerk limits): once the arm is far from its reference (after a detour)
+    /// a short horizon accelerates towards it and cannot see that it must brake in time, and it
+    /// overshoots. A coarse tail lets the prediction see the braking at a fraction of the cost
+    /// of a fine grid all the way. Default 0 (the paper's uniform grid).
+    pub tail_intervals: usize,
+    /// Length of a tail interval, s; at least `dt`. Default 0.1.
+    pub tail_dt: f64,
+    /// Joint 3 is kept this far inside the elbow branch it starts in, rad (bounds on `q_3`).
+    /// Default 0.05 (2.9°).
+    pub elbow_margin: f64,
     /// Cost weights.
     pub weights: Weights,
     /// Number of sphere slots the problem is built with; obstacles beyond it are refused.
@@ -84,13 +97,16 @@ impl Default for OcpSettings {
             formulation: Formulation::Differential,
             dt: 0.010,
             intervals: 10,
+            tail_intervals: 5,
+            tail_dt: 0.1,
+            elbow_margin: 0.05,
             weights: Weights::default(),
             max_spheres: 8,
             height_band: true,
             sphere_penalty: 1e9,
             sphere_decay: 0.03,
             tol: 1e-8,
-            max_iter: 100,
+            max_iter: 300,
         }
     }
 }
@@ -107,6 +123,24 @@ impl OcpSettings {
         }
         if !(1..=200).contains(&self.intervals) {
             return bad("ocp.intervals", format!("{} must be in 1..=200", self.intervals));
+        }
+        if self.tail_intervals > 200 {
+            return bad(
+                "ocp.tail_intervals",
+                format!("{} must be at most 200", self.tail_intervals),
+            );
+        }
+        if !(self.tail_dt.is_finite() && self.tail_dt >= self.dt) {
+            return bad(
+                "ocp.tail_dt",
+                format!("{} s must be at least dt ({} s)", self.tail_dt, self.dt),
+            );
+        }
+        if !(self.elbow_margin.is_finite() && (0.0..1.0).contains(&self.elbow_margin)) {
+            return bad(
+                "ocp.elbow_margin",
+                format!("{} rad must be in [0, 1)", self.elbow_margin),
+            );
         }
         if self.max_spheres > 64 {
             return bad("ocp.max_spheres", format!("{} must be at most 64", self.max_spheres));

@@ -14,7 +14,11 @@ const H: f64 = 1e-6;
 fn problem(formulation: Formulation, rng: &mut StdRng) -> Problem {
     let settings = OcpSettings {
         formulation,
-        intervals: 5,
+        // Three fine intervals and a coarse tail of two: every coefficient of the non-uniform
+        // grid (the fine-to-coarse transition included) is checked.
+        intervals: 3,
+        tail_intervals: 2,
+        tail_dt: 0.04,
         max_spheres: 3,
         ..OcpSettings::default()
     };
@@ -58,7 +62,7 @@ fn random_x(p: &Problem, rng: &mut StdRng) -> Vec<f64> {
 /// swamped by rounding).
 fn realistic_x(p: &Problem, rng: &mut StdRng) -> Vec<f64> {
     let mut x = random_x(p, rng);
-    let k = p.settings().intervals;
+    let k = p.intervals();
     let differential = p.settings().formulation == Formulation::Differential;
     let (nx, q_in_x) = if differential { (6, 3) } else { (3, 0) };
     for kappa in 0..=k {
@@ -82,7 +86,7 @@ fn realistic_x(p: &Problem, rng: &mut StdRng) -> Vec<f64> {
 
 /// Re-targets `p` so that its reference lies within a centimetre of the wrist points of `x`.
 fn track_nearby(p: &mut Problem, x: &[f64], rng: &mut StdRng) {
-    let k = p.settings().intervals;
+    let k = p.intervals();
     let (nx, q_in_x) = if p.settings().formulation == Formulation::Differential {
         (6, 3)
     } else {

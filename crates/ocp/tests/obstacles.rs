@@ -164,7 +164,6 @@ fn check_common(o: &Outcome, z: f64, label: &str) -> Vec<String> {
 }
 
 #[test]
-#[ignore = "open (issue 4): the wrist stays outside the sphere, but stops in front of it and does not reach the goal by 3.5 s"]
 fn static_sphere_on_the_path_is_avoided() {
     let z = -0.405;
     let o = scenario(z, None);
@@ -173,7 +172,7 @@ fn static_sphere_on_the_path_is_avoided() {
 }
 
 #[test]
-#[ignore = "open (issue 4): solves fail near the band with the sphere (iteration limit), the arm stops; band left by 3.5 mm"]
+#[ignore = "open (issue 4): the detour is made (clearance 38 mm) but the band is left by 6.6 mm at 0.9 s, some solves are infeasible near 1.7 s, and the goal is missed by 25 mm at 3.5 s"]
 fn height_band_is_held_with_the_sphere() {
     // The paper's Section 4.3 b runs the motion 40 mm lower, which puts the start wrist point
     // inside the band.
