@@ -18,17 +18,21 @@
 //! max_failures = 3
 //! deviation_tolerance = 0.05
 //! orientation_feedforward = true
+//! orientation_braking = 0.5
 //!
 //! [ocp]                       # settings::OcpSettings
 //! formulation = "differential"          # or "direct"
 //! dt = 0.010
 //! intervals = 10
+//! tail_intervals = 5
+//! tail_dt = 0.1
+//! elbow_margin = 0.05
 //! max_spheres = 8
 //! height_band = true
 //! sphere_penalty = 1e9
 //! sphere_decay = 0.03
 //! tol = 1e-8
-//! max_iter = 100
+//! max_iter = 300
 //! [ocp.weights]
 //! mu_u = 1e4
 //! mu_qdd = 1e2
