@@ -141,7 +141,7 @@ impl Problem {
                 f += s.sphere_penalty * g.h[kappa - 1] / s.dt * x[l.slack(kappa)];
             }
             if l.band_rows {
-                f += s.sphere_penalty * g.h[kappa - 1] / s.dt * x[l.band_slack(kappa)];
+                f += s.band_penalty * g.h[kappa - 1] / s.dt * x[l.band_slack(kappa)];
             }
         }
         f
@@ -181,7 +181,7 @@ impl Problem {
                 grad[l.slack(kappa)] = s.sphere_penalty * g.h[kappa - 1] / s.dt;
             }
             if l.band_rows {
-                grad[l.band_slack(kappa)] = s.sphere_penalty * g.h[kappa - 1] / s.dt;
+                grad[l.band_slack(kappa)] = s.band_penalty * g.h[kappa - 1] / s.dt;
             }
         }
     }
@@ -223,9 +223,9 @@ impl Problem {
                 g[l.row_sphere(kappa, j)] = h - beta * h_before + slack;
             }
             if l.band_rows {
-                let b = x[l.band_slack(kappa)];
-                g[l.row_band(kappa)] = p.z + b;
-                g[l.row_band(kappa) + 1] = p.z - b;
+                let (b, z) = (x[l.band_slack(kappa)], p.z - beta * before.z);
+                g[l.row_band(kappa)] = z + b;
+                g[l.row_band(kappa) + 1] = z - b;
             }
         }
     }
@@ -299,12 +299,14 @@ impl Problem {
             }
             if l.band_rows {
                 for (row, sign) in [(l.row_band(kappa), 1.0), (l.row_band(kappa) + 1, -1.0)] {
-                    if l.differential() {
-                        sink.add(row, l.p(kappa) + 2, 1.0);
-                    } else {
-                        let d = &self.cache.fk[kappa];
-                        for i in 0..M {
-                            sink.add(row, l.q(kappa) + i, d.d1[i].z);
+                    for (stage, factor) in [(kappa, 1.0), (kappa - 1, -beta)] {
+                        if l.differential() {
+                            sink.add(row, l.p(stage) + 2, factor);
+                        } else {
+                            let d = &self.cache.fk[stage];
+                            for i in 0..M {
+                                sink.add(row, l.q(stage) + i, factor * d.d1[i].z);
+                            }
                         }
                     }
                     sink.add(row, l.band_slack(kappa), sign);
@@ -366,8 +368,15 @@ impl Problem {
             } else {
                 // ∇²_q φ(p(q)) = J^T (∇²φ) J + Σ_m (∇φ)_m ∇² p_m with ∇²φ = weight_pp I.
                 let d = &self.cache.fk[kappa];
-                let band = if l.band_rows && kappa >= 1 {
-                    lambda[l.row_band(kappa)] + lambda[l.row_band(kappa) + 1]
+                let band_rows = |kappa: usize| lambda[l.row_band(kappa)] + lambda[l.row_band(kappa) + 1];
+                let band = if l.band_rows {
+                    let own = if kappa >= 1 { band_rows(kappa) } else { 0.0 };
+                    let next = if kappa < l.k {
+                        self.beta(kappa + 1) * band_rows(kappa + 1)
+                    } else {
+                        0.0
+                    };
+                    own - next
                 } else {
                     0.0
                 };

@@ -593,6 +593,9 @@ impl Controller {
             self.solver
                 .nlp_mut()
                 .set_instance(t, &q0, &u_prev, &self.reference_buffer, &self.obstacles, self.band);
+        // The first input continues the executed command: velocity ½(u_{-1} + u_0) = v and
+        // acceleration (u_0 - u_{-1}) / dt = a at the splice.
+        let set = set.and_then(|()| self.solver.nlp_mut().fix_first_input(&(u1 + a * dt)));
         if set.is_err() {
             return (false, flags::SOLVER_FAILED);
         }

@@ -28,8 +28,11 @@
 //!    With `γ = 1` this is the paper's `h_κ ≥ 0`; with `γ < 1` the distance may shrink only
 //!    geometrically, which keeps `h > 0` for all time (not only over the horizon) whenever the
 //!    constraint is feasible. An empty slot has both bounds infinite;
-//! 5. height band (10g), `κ = 1..k`, two rows: `p_z + b_κ ≥ z_min` and `p_z - b_κ ≤ z_max` (with
-//!    `p_z` the state in (10d), forward kinematics in the direct form). Soft like the spheres,
+//! 5. height band (10g), `κ = 1..k`, in the same barrier form as the spheres, two rows:
+//!    `(z_κ - z_min) - β (z_{κ-1} - z_min) + b_κ ≥ 0` and `(z_max - z_κ) - β (z_max - z_{κ-1}) + b_κ ≥ 0`
+//!    (with `z` the state `p_z` in (10d), forward kinematics in the direct form), so the wrist
+//!    approaches an edge of the band only geometrically, which the grid's nodes cannot skip over,
+//!    and a wrist outside the band is brought back at the same rate. Soft like the spheres,
 //!    with its own slack (a sphere's, in m², would give the band room whenever a sphere is soft): a hard band can make the OCP infeasible (the wrist cannot always brake
 //!    its vertical speed within the horizon once a detour has pushed it to the edge), and an
 //!    infeasible OCP stops the arm, which leaves the band anyway.
@@ -244,6 +247,8 @@ pub struct Instance {
     pub spheres: Vec<Option<Sphere>>,
     /// Height band `[z_min, z_max]` of the wrist point, m (±∞ for none).
     pub band: (f64, f64),
+    /// `u_0` fixed by its bounds ([`Problem::fix_first_input`]), or free (`None`).
+    pub first_input: Option<Vector3<f64>>,
 }
 
 /// The OCP of one controller: settings, robot, layout, the current [`Instance`] and caches.
@@ -292,6 +297,7 @@ impl Problem {
                 reference: vec![Vector3::zeros(); k],
                 spheres: vec![None; settings.max_spheres],
                 band: (f64::NEG_INFINITY, f64::INFINITY),
+                first_input: None,
             },
             centers: vec![Vector3::zeros(); (k + 1) * settings.max_spheres],
             radii2: vec![0.0; settings.max_spheres],
@@ -388,6 +394,7 @@ impl Problem {
             *slot = spheres.get(j).copied();
         }
         d.band = band;
+        d.first_input = None;
         let (k, slots) = (self.layout.k, self.layout.spheres);
         for j in 0..slots {
             let sphere = self.data.spheres[j];
@@ -401,20 +408,48 @@ impl Problem {
         Ok(())
     }
 
+    /// Fixes the first input `u_0` (clamped into the velocity bounds) until the next
+    /// [`Problem::set_instance`]. The controller fixes it to the input that continues the
+    /// executed command with continuous velocity and acceleration (its B-spline relations,
+    /// `crate::nmpc`): a free `u_0` lets every new solution start with a jump in acceleration of
+    /// up to `q⃛_max dt`, which at the robot cycle is a jerk of `q⃛_max dt / h`, 2.5 times the
+    /// limit, that the limit envelope must then cut.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`].
+    pub fn fix_first_input(&mut self, u0: &Vector3<f64>) -> Result<()> {
+        if !u0.iter().all(|v| v.is_finite()) {
+            return Err(Error::NotFinite { what: "first input" });
+        }
+        let v = self.robot.limits().velocity;
+        self.data.first_input = Some(Vector3::from_fn(|i, _| u0[i].clamp(-v[i], v[i])));
+        Ok(())
+    }
+
     /// Variable and constraint bounds of the current instance.
     pub(crate) fn fill_bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
         let l = &self.layout;
         let lim = self.robot.limits();
         let d = &self.data;
         let p0 = self.robot.wrist_point(&d.q0);
-        let z0 = p0.z;
         // The elbow stays in the branch it starts in (a margin away from the stretched or
         // folded arm, where J_trans is singular): a detour must not flip it, which would leave the
         // wrist joints a different, possibly unreachable, orientation to make up.
+        // The bound never asks for more than the joint can brake: where it is moving towards it
+        // faster than that, the bound gives way to the braking distance (x 1.25), or the OCP
+        // would be infeasible (measured after a detour: q3 at full speed 0.65 rad before it).
         let elbow = {
             let (lo, hi) = self.robot.elbow_interval(d.q0[2]);
             let margin = self.settings.elbow_margin;
-            ((lo + margin).min(d.q0[2]), (hi - margin).max(d.q0[2]))
+            let v = d.first_input.unwrap_or(d.u_prev[0])[2];
+            let (a, j) = (lim.acceleration[2], lim.jerk[2]);
+            let braking = 1.25 * (v * v / (2.0 * a) + v.abs() * a / (2.0 * j));
+            let (reach_lo, reach_hi) = if v < 0.0 {
+                (d.q0[2] - braking, d.q0[2])
+            } else {
+                (d.q0[2], d.q0[2] + braking)
+            };
+            ((lo + margin).min(reach_lo), (hi - margin).max(reach_hi))
         };
         x_l.fill(-INFINITY);
         x_u.fill(INFINITY);
@@ -438,8 +473,12 @@ impl Problem {
             }
             if kappa < l.k {
                 for i in 0..M {
-                    x_l[l.u(kappa) + i] = -lim.velocity[i];
-                    x_u[l.u(kappa) + i] = lim.velocity[i];
+                    let (lo, hi) = match (kappa, d.first_input) {
+                        (0, Some(u0)) => (u0[i], u0[i]),
+                        _ => (-lim.velocity[i], lim.velocity[i]),
+                    };
+                    x_l[l.u(kappa) + i] = lo;
+                    x_u[l.u(kappa) + i] = hi;
                 }
             }
             if kappa >= 1 && l.has_slacks() {
@@ -467,23 +506,25 @@ impl Problem {
                 g_u[r] = INFINITY;
             }
             if l.band_rows {
+                // Barrier form, like the spheres: `z_κ - β z_{κ-1} ≥ (1 - β) z_min` and
+                // `≤ (1 - β) z_max`.
                 let r = l.row_band(kappa);
-                let (lo, hi) = self.band_at(kappa, z0);
+                let beta = self.grid.beta[kappa - 1];
+                let (z_min, z_max) = d.band;
+                let lo = if z_min.is_finite() {
+                    (1.0 - beta) * z_min
+                } else {
+                    -INFINITY
+                };
+                let hi = if z_max.is_finite() {
+                    (1.0 - beta) * z_max
+                } else {
+                    INFINITY
+                };
                 (g_l[r], g_u[r]) = (lo, INFINITY);
                 (g_l[r + 1], g_u[r + 1]) = (-INFINITY, hi);
             }
         }
-    }
-
-    /// The height band at stage `κ`, relaxed from a start (wrist height `z0`) outside it: the excess at stage 0 must
-    /// shrink by `1 - γ` per interval (the band's form of the barrier of (10f)), so a wrist point
-    /// pushed out of the band is brought back instead of making every later OCP infeasible.
-    fn band_at(&self, kappa: usize, z0: f64) -> (f64, f64) {
-        let (z_min, z_max) = self.data.band;
-        let beta = (1.0 - self.settings.sphere_decay).powf(self.grid.tau[kappa] / self.settings.dt);
-        let lo = z_min - (z_min - z0).max(0.0) * beta;
-        let hi = z_max + (z0 - z_max).max(0.0) * beta;
-        (lo.max(-INFINITY), hi.min(INFINITY))
     }
 
     /// Records the sparsity patterns by running the evaluation code in recording mode, so the

@@ -78,6 +78,9 @@ pub struct OcpSettings {
     /// distance, per interval). Large enough that the slack stays zero whenever the hard
     /// constraint is feasible. Default 1e9.
     pub sphere_penalty: f64,
+    /// Weight of the exact L1 penalty on the height band slack (per m of violation, per fine
+    /// interval). Default 1e9.
+    pub band_penalty: f64,
     /// Decay `γ` of the discrete-time barrier form of (10f): `h_κ ≥ (1 - γ) h_{κ-1}` with
     /// `h = |p - c|² - R²`. `γ = 1` is the paper's plain `h_κ ≥ 0`; a smaller `γ` lets the
     /// wrist point approach a sphere only as fast as it can still brake within the limits, which
@@ -104,6 +107,7 @@ impl Default for OcpSettings {
             max_spheres: 8,
             height_band: true,
             sphere_penalty: 1e9,
+            band_penalty: 1e9,
             sphere_decay: 0.03,
             tol: 1e-8,
             max_iter: 300,
@@ -150,6 +154,7 @@ impl OcpSettings {
             ("ocp.weights.mu_qdd", self.weights.mu_qdd),
             ("ocp.weights.mu_p", self.weights.mu_p),
             ("ocp.sphere_penalty", self.sphere_penalty),
+            ("ocp.band_penalty", self.band_penalty),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(field, format!("{v} must be finite and non-negative"));

@@ -172,7 +172,6 @@ fn static_sphere_on_the_path_is_avoided() {
 }
 
 #[test]
-#[ignore = "open (issue 4): the detour is made (clearance 38 mm) but the band is left by 6.6 mm at 0.9 s, some solves are infeasible near 1.7 s, and the goal is missed by 25 mm at 3.5 s"]
 fn height_band_is_held_with_the_sphere() {
     // The paper's Section 4.3 b runs the motion 40 mm lower, which puts the start wrist point
     // inside the band.
