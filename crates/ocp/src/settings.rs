@@ -70,7 +70,8 @@ pub struct OcpSettings {
     /// Cost weights.
     pub weights: Weights,
     /// Number of sphere slots the problem is built with; obstacles beyond it are refused.
-    /// Default 8.
+    /// Every slot costs `k` constraint rows in every solve, occupied or not. Default 4 (the
+    /// paper's largest scene).
     pub max_spheres: usize,
     /// Whether the wrist height band (10g) rows exist. Default true (bounds may still be ±∞).
     pub height_band: bool,
@@ -104,7 +105,7 @@ impl Default for OcpSettings {
             tail_dt: 0.1,
             elbow_margin: 0.05,
             weights: Weights::default(),
-            max_spheres: 8,
+            max_spheres: 4,
             height_band: true,
             sphere_penalty: 1e9,
             band_penalty: 1e9,
