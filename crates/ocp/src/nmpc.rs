@@ -307,6 +307,10 @@ impl Controller {
                 // scaling pass (-30% per iteration on this problem, measured).
                 ("min_refinement_steps", OptionValue::Int(0)),
                 ("mumps_scaling", OptionValue::Int(0)),
+                // The adaptive barrier update (quality-function oracle) cuts the worst solves of
+                // an obstacle detour from 82 to 32 iterations, and the median without obstacles
+                // from 7 to 4 (benches/benches/ocp_closed_loop.rs, measured; docs/ocp.md).
+                ("mu_strategy", OptionValue::Str("adaptive".into())),
             ],
         )?;
         let envelope = LimitEnvelope::new(robot.limits(), settings.cycle).map_err(|e| Error::InvalidSettings {
