@@ -1,0 +1,475 @@
+//! Exports the exact OCP instances of the paper's closed-loop motion, with our IPOPT solutions and
+//! solve times, for the CasADi peer in `benches/peer/` (issue 7).
+//!
+//! `cargo bench -p nmpc-benches --bench peer_instances` writes one JSON file per Table-3 case,
+//! formulation and `k` into `target/peer/` (`PEER_OUT` overrides the folder), then prints a
+//! summary table of our solve times.
+//!
+//! For every run the [`Controller`] drives the paper's motion in closed loop (ideal robot, 2.5 s,
+//! as `closed_loop_solve_times`). Its own solve times are recorded. Every time it solves, a
+//! *shadow* [`Problem`] with the same settings and the same IPOPT options is set up from the
+//! controller's command state exactly as `Controller::solve` does it (inputs before the horizon
+//! from the B-spline relations, fixed `u_0`, reference sampled at the stage times, the case's
+//! sphere and band), warm-started from its own previous solution shifted in time (cold from the
+//! reference the first time), and solved. The file holds, per solve: the instance, the bounds
+//! and the starting primal-dual point handed to IPOPT, the solution, IPOPT's objective, and our
+//! objective and constraints evaluated at the start and at the solution through the public
+//! [`Nlp`] methods, so the peer can check its model before it checks its optimum.
+
+use nalgebra::{Vector3, Vector6};
+use nmpc_benches::{Case, paper_controller};
+use nmpc_kinematics::{Robot, split};
+use nmpc_ocp::ipopt::{Nlp, OptionValue, Point, SolveStatus, Solver};
+use nmpc_ocp::{Formulation, OcpSettings, Problem, Reference, Sphere};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// A JSON number; non-finite values as Python's `json` tokens (`Infinity`, `NaN`).
+fn num(v: f64) -> String {
+    if v.is_nan() {
+        "NaN".into()
+    } else if v.is_infinite() {
+        if v > 0.0 { "Infinity".into() } else { "-Infinity".into() }
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// A JSON array of numbers.
+fn arr<'a>(v: impl IntoIterator<Item = &'a f64>) -> String {
+    let items: Vec<String> = v.into_iter().map(|x| num(*x)).collect();
+    format!("[{}]", items.join(","))
+}
+
+/// A JSON array of 3-vectors.
+fn arr3(v: &[Vector3<f64>]) -> String {
+    let items: Vec<String> = v.iter().map(|x| arr(x.iter())).collect();
+    format!("[{}]", items.join(","))
+}
+
+/// A JSON string (the names written here need no escaping).
+fn string(s: &str) -> String {
+    format!("\"{s}\"")
+}
+
+/// The IPOPT options of `Controller::new` (which keeps them private), in the same order.
+fn ipopt_options(s: &OcpSettings) -> Vec<(&'static str, OptionValue)> {
+    vec![
+        ("tol", OptionValue::Num(s.tol)),
+        (
+            "max_iter",
+            OptionValue::Int(i32::try_from(s.max_iter).unwrap_or(i32::MAX)),
+        ),
+        ("hessian_approximation", OptionValue::Str("exact".into())),
+        ("nlp_scaling_method", OptionValue::Str("none".into())),
+        ("warm_start_bound_push", OptionValue::Num(1e-9)),
+        ("warm_start_bound_frac", OptionValue::Num(1e-9)),
+        ("warm_start_slack_bound_push", OptionValue::Num(1e-9)),
+        ("warm_start_slack_bound_frac", OptionValue::Num(1e-9)),
+        ("warm_start_mult_bound_push", OptionValue::Num(1e-9)),
+        ("min_refinement_steps", OptionValue::Int(0)),
+        ("mumps_scaling", OptionValue::Int(0)),
+    ]
+}
+
+/// The options as JSON, for the peer to copy.
+fn options_json(options: &[(&str, OptionValue)]) -> String {
+    let items: Vec<String> = options
+        .iter()
+        .map(|(k, v)| {
+            let v = match v {
+                OptionValue::Num(x) => num(*x),
+                OptionValue::Int(i) => i.to_string(),
+                OptionValue::Str(s) => string(s),
+            };
+            format!("{}:{v}", string(k))
+        })
+        .collect();
+    format!("{{{}}}", items.join(","))
+}
+
+/// The robot data the OCP uses: DH rows, base, limits of the arm joints, widening.
+fn robot_json(robot: &Robot) -> String {
+    let rows: Vec<String> = robot
+        .dh()
+        .iter()
+        .map(|r| {
+            format!(
+                "{{\"a\":{},\"alpha\":{},\"d\":{},\"theta_offset\":{},\"direction\":{}}}",
+                num(r.a),
+                num(r.alpha),
+                num(r.d),
+                num(r.theta_offset),
+                num(r.direction)
+            )
+        })
+        .collect();
+    let base = robot.base();
+    let q = base.rotation.quaternion();
+    let lim = robot.limits();
+    format!(
+        "{{\"name\":{},\"dh\":[{}],\"base_translation\":{},\"base_quaternion_wxyz\":{},\
+         \"position_min\":{},\"position_max\":{},\"velocity\":{},\"acceleration\":{},\"jerk\":{},\
+         \"wrist_reach\":{}}}",
+        string(robot.name()),
+        rows.join(","),
+        arr(base.translation.vector.iter()),
+        arr([q.w, q.i, q.j, q.k].iter()),
+        arr(lim.position_min.iter()),
+        arr(lim.position_max.iter()),
+        arr(lim.velocity.iter()),
+        arr(lim.acceleration.iter()),
+        arr(lim.jerk.iter()),
+        num(robot.wrist_reach())
+    )
+}
+
+fn settings_json(s: &OcpSettings) -> String {
+    format!(
+        "{{\"formulation\":{},\"dt\":{},\"intervals\":{},\"tail_intervals\":{},\"tail_dt\":{},\
+         \"elbow_margin\":{},\"mu_u\":{},\"mu_qdd\":{},\"mu_p\":{},\"max_spheres\":{},\"height_band\":{},\
+         \"sphere_penalty\":{},\"band_penalty\":{},\"sphere_decay\":{},\"tol\":{},\"max_iter\":{}}}",
+        string(match s.formulation {
+            Formulation::Differential => "differential",
+            Formulation::Direct => "direct",
+        }),
+        num(s.dt),
+        s.intervals,
+        s.tail_intervals,
+        num(s.tail_dt),
+        num(s.elbow_margin),
+        num(s.weights.mu_u),
+        num(s.weights.mu_qdd),
+        num(s.weights.mu_p),
+        s.max_spheres,
+        s.height_band,
+        num(s.sphere_penalty),
+        num(s.band_penalty),
+        num(s.sphere_decay),
+        num(s.tol),
+        s.max_iter
+    )
+}
+
+/// `Controller::cold_guess` (private there): the reference shifted to start at `q0`, inputs from
+/// its differences, zero duals.
+fn cold_guess(problem: &Problem, reference: &Reference, t: f64, q0: &Vector3<f64>, point: &mut Point) {
+    let k = problem.intervals();
+    let lim = problem.robot().limits();
+    let (r0, _) = split(&reference.position(t));
+    let tau = problem.stage_times();
+    point.z_l.fill(0.0);
+    point.z_u.fill(0.0);
+    point.lambda.fill(0.0);
+    let q_at = |kappa: usize| {
+        let (r, _) = split(&reference.position(t + tau[kappa]));
+        Vector3::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]))
+    };
+    for kappa in 1..=k {
+        let (a, b) = (q_at(kappa - 1), q_at(kappa));
+        let h = tau[kappa] - tau[kappa - 1];
+        let u = Vector3::from_fn(|i, _| ((b[i] - a[i]) / h).clamp(-lim.velocity[i], lim.velocity[i]));
+        problem.write_guess(&mut point.x, kappa - 1, &a, Some(&u));
+    }
+    problem.write_guess(&mut point.x, k, &q_at(k), None);
+}
+
+/// Solve-time statistics in ms: mean, σ, median, p99 (nearest rank), max.
+fn stats(seconds: &[f64]) -> (f64, f64, f64, f64, f64) {
+    let n = seconds.len().max(1) as f64;
+    let mean = seconds.iter().sum::<f64>() / n;
+    let sd = (seconds.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let mut s = seconds.to_vec();
+    s.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let i = ((p * s.len() as f64).ceil() as usize).clamp(1, s.len().max(1)) - 1;
+        s.get(i).copied().unwrap_or(f64::NAN)
+    };
+    (mean * 1e3, sd * 1e3, q(0.5) * 1e3, q(0.99) * 1e3, q(1.0) * 1e3)
+}
+
+/// One exported solve.
+struct Export {
+    json: String,
+    seconds: f64,
+    iterations: u32,
+    converged: bool,
+}
+
+/// The instance, bounds, start point, solution and our evaluations at start and solution.
+fn solve_and_export(
+    solver: &mut Solver<Problem>,
+    index: usize,
+    warm: bool,
+    spheres: &[Sphere],
+) -> Export {
+    let sizes = solver.sizes();
+    let (n, m) = (sizes.variables, sizes.constraints);
+    let (mut x_l, mut x_u, mut g_l, mut g_u) = (vec![0.0; n], vec![0.0; n], vec![0.0; m], vec![0.0; m]);
+    solver.nlp().bounds(&mut x_l, &mut x_u, &mut g_l, &mut g_u);
+    let start = solver.point().clone();
+    let mut g0 = vec![0.0; m];
+    let f0 = solver.nlp_mut().objective(&start.x);
+    solver.nlp_mut().constraints(&start.x, &mut g0);
+    solver.set_warm_start(warm);
+    let report = solver.solve(None);
+    let sol = solver.point().clone();
+    let mut g1 = vec![0.0; m];
+    let f1 = solver.nlp_mut().objective(&sol.x);
+    solver.nlp_mut().constraints(&sol.x, &mut g1);
+    let problem = solver.nlp();
+    let d = problem.instance();
+    let robot = problem.robot();
+    let widening = robot.wrist_reach();
+    let sphere_items: Vec<String> = spheres
+        .iter()
+        .map(|s| {
+            format!(
+                "{{\"center\":{},\"velocity\":{},\"radius\":{},\"time\":{},\"widened_radius\":{}}}",
+                arr(s.center.iter()),
+                arr(s.velocity.iter()),
+                num(s.radius),
+                num(s.time),
+                num(s.radius + widening)
+            )
+        })
+        .collect();
+    let (elbow_lo, elbow_hi) = robot.elbow_interval(d.q0[2]);
+    let first = d.first_input.map_or("null".to_string(), |u| arr(u.iter()));
+    let status = format!("{:?}", report.status);
+    let mut json = String::new();
+    let _ = write!(
+        json,
+        "{{\"index\":{index},\"t0\":{},\"q0\":{},\"u_prev\":{},\"first_input\":{first},\"reference\":{},\
+         \"spheres\":[{}],\"band\":{},\"elbow_interval\":{},\"warm\":{warm},\
+         \"x_l\":{},\"x_u\":{},\"g_l\":{},\"g_u\":{},\
+         \"x0\":{},\"z_l0\":{},\"z_u0\":{},\"lambda0\":{},\"f_x0\":{},\"g_x0\":{},\
+         \"status\":{},\"ipopt_status\":{},\"iterations\":{},\"seconds\":{},\"objective\":{},\
+         \"x\":{},\"z_l\":{},\"z_u\":{},\"lambda\":{},\"f_x\":{},\"g_x\":{},\"max_slack\":{}}}",
+        num(d.t0),
+        arr(d.q0.iter()),
+        arr3(&d.u_prev),
+        arr3(&d.reference),
+        sphere_items.join(","),
+        arr([d.band.0, d.band.1].iter()),
+        arr([elbow_lo, elbow_hi].iter()),
+        arr(&x_l),
+        arr(&x_u),
+        arr(&g_l),
+        arr(&g_u),
+        arr(&start.x),
+        arr(&start.z_l),
+        arr(&start.z_u),
+        arr(&start.lambda),
+        num(f0),
+        arr(&g0),
+        string(&status),
+        report.ipopt_status,
+        report.iterations,
+        num(report.seconds),
+        num(report.objective),
+        arr(&sol.x),
+        arr(&sol.z_l),
+        arr(&sol.z_u),
+        arr(&sol.lambda),
+        num(f1),
+        arr(&g1),
+        num(problem.max_slack(&sol.x))
+    );
+    Export {
+        json,
+        seconds: report.seconds,
+        iterations: report.iterations,
+        converged: matches!(report.status, SolveStatus::Converged | SolveStatus::Acceptable),
+    }
+}
+
+/// The spheres and band of a case, as `paper_controller` sets them.
+fn case_scene(case: Case, reference: &Reference, robot: &Robot) -> (Vec<Sphere>, (f64, f64)) {
+    let spheres = if case == Case::NoObstacle {
+        Vec::new()
+    } else {
+        vec![Sphere {
+            center: reference.wrist_point(robot, 1.25) + Vector3::new(0.0, 0.0, 0.15),
+            velocity: Vector3::zeros(),
+            radius: 0.05,
+            time: 0.0,
+        }]
+    };
+    let band = if case == Case::ObstacleAndBand {
+        (-0.228, -0.145)
+    } else {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    };
+    (spheres, band)
+}
+
+/// Summary of one run for the table.
+struct Summary {
+    controller: Vec<f64>,
+    shadow: Vec<f64>,
+    shadow_iterations: Vec<u32>,
+    failed: usize,
+}
+
+/// Runs one closed loop with its shadow problem and writes its JSON file.
+fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path) -> Summary {
+    let (mut c, mut q) = paper_controller(case, formulation, k);
+    let robot = c.robot().clone();
+    let settings = c.settings().clone();
+    let ocp = settings.ocp;
+    let options = ipopt_options(&ocp);
+    let problem = match Problem::new(robot.clone(), ocp) {
+        Ok(p) => p,
+        Err(e) => panic!("problem: {e}"),
+    };
+    let mut solver = match Solver::new(problem, &options) {
+        Ok(s) => s,
+        Err(e) => panic!("solver: {e}"),
+    };
+    let (spheres, band) = case_scene(case, c.reference(), &robot);
+    let cycle = settings.cycle;
+    let dt = ocp.dt;
+    let k_all = solver.nlp().intervals();
+    let mut reference = vec![Vector3::zeros(); k_all];
+    // The command stream's last two velocities give the envelope's velocity and acceleration
+    // (backward differences at the cycle, `LimitEnvelope::velocity`/`acceleration`).
+    let mut history: [Vector6<f64>; 3] = [c.command(); 3];
+    let mut previous: Option<(f64, Point)> = None;
+    let mut items = Vec::new();
+    let mut summary = Summary {
+        controller: Vec::new(),
+        shadow: Vec::new(),
+        shadow_iterations: Vec::new(),
+        failed: 0,
+    };
+    for i in 0..(2.5 / cycle).round() as usize {
+        let t = i as f64 * cycle;
+        let command = c.command();
+        let (cmd, info) = match c.step(t, &q) {
+            Ok(r) => r,
+            Err(e) => panic!("step: {e}"),
+        };
+        if info.solved {
+            summary.controller.push(info.solve_seconds);
+            // The shadow instance, as `Controller::solve` builds it from the command state.
+            let (q0, _) = split(&command);
+            let v = split(&((history[0] - history[1]) / cycle)).0;
+            let v_before = split(&((history[1] - history[2]) / cycle)).0;
+            let a = (v - v_before) / cycle;
+            let u1 = v - a * (0.5 * dt);
+            let u_prev = [u1, u1 - a * dt];
+            let tau = solver.nlp().stage_times().to_vec();
+            for (r, tau) in reference.iter_mut().zip(&tau[1..]) {
+                *r = c.reference().wrist_point(&robot, t + tau);
+            }
+            let set = solver
+                .nlp_mut()
+                .set_instance(t, &q0, &u_prev, &reference, &spheres, band)
+                .and_then(|()| solver.nlp_mut().fix_first_input(&(u1 + a * dt)));
+            if let Err(e) = set {
+                panic!("instance: {e}");
+            }
+            let warm = match &previous {
+                Some((t_prev, good)) => {
+                    let shift = ((t - t_prev) / dt).round().max(0.0) as usize;
+                    let mut target = std::mem::replace(solver.point_mut(), Point::empty());
+                    solver.nlp().shift_point(good, &mut target, shift);
+                    *solver.point_mut() = target;
+                    true
+                }
+                None => {
+                    let mut point = std::mem::replace(solver.point_mut(), Point::empty());
+                    cold_guess(solver.nlp(), c.reference(), t, &q0, &mut point);
+                    *solver.point_mut() = point;
+                    false
+                }
+            };
+            let e = solve_and_export(&mut solver, items.len(), warm, &spheres);
+            summary.shadow.push(e.seconds);
+            summary.shadow_iterations.push(e.iterations);
+            if e.converged {
+                previous = Some((t, solver.point().clone()));
+            } else {
+                summary.failed += 1;
+                previous = None;
+            }
+            items.push(e.json);
+        }
+        history = [cmd, history[0], history[1]];
+        q = cmd;
+    }
+    let form = match formulation {
+        Formulation::Differential => "differential",
+        Formulation::Direct => "direct",
+    };
+    let slug = match case {
+        Case::NoObstacle => "no_obstacle",
+        Case::OneObstacle => "one_obstacle",
+        Case::ObstacleAndBand => "obstacle_band",
+    };
+    let problem = solver.nlp();
+    let json = format!(
+        "{{\"case\":{},\"case_slug\":{},\"formulation\":{},\"k\":{k},\"settings\":{},\"robot\":{},\
+         \"ipopt_options\":{},\"stage_times\":{},\"cost_scale\":{},\"variables\":{},\"constraint_rows\":{},\
+         \"controller_seconds\":{},\"instances\":[{}]}}",
+        string(case.name()),
+        string(slug),
+        string(form),
+        settings_json(problem.settings()),
+        robot_json(problem.robot()),
+        options_json(&options),
+        arr(problem.stage_times()),
+        num(problem.cost_scale()),
+        problem.variables(),
+        problem.constraint_rows(),
+        arr(&summary.controller),
+        items.join(",\n")
+    );
+    let path = out.join(format!("{slug}_{form}_k{k}.json"));
+    if let Err(e) = std::fs::write(&path, json) {
+        panic!("write {}: {e}", path.display());
+    }
+    summary
+}
+
+fn main() {
+    let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    let out = std::env::var_os("PEER_OUT").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/peer"),
+        PathBuf::from,
+    );
+    if let Err(e) = std::fs::create_dir_all(&out) {
+        panic!("create {}: {e}", out.display());
+    }
+    println!("exporting to {}", out.display());
+    println!(
+        "| case | formulation | k | solves | controller mean ± σ [ms] | controller median / p99 / max [ms] | \
+         shadow mean ± σ [ms] | shadow median / p99 / max [ms] | shadow iterations median / max | failed |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for case in Case::ALL {
+        for formulation in [Formulation::Differential, Formulation::Direct] {
+            for k in [10, 20] {
+                let name = format!("{} {formulation:?} k={k}", case.name());
+                if filter.as_ref().is_some_and(|f| !name.contains(f.as_str())) {
+                    continue;
+                }
+                let s = run(case, formulation, k, &out);
+                let (cm, cs, cmed, c99, cmax) = stats(&s.controller);
+                let (sm, ss, smed, s99, smax) = stats(&s.shadow);
+                let mut it = s.shadow_iterations.clone();
+                it.sort_unstable();
+                println!(
+                    "| {} | {formulation:?} | {k} | {} | {cm:.2} ± {cs:.2} | {cmed:.2} / {c99:.2} / {cmax:.2} | \
+                     {sm:.2} ± {ss:.2} | {smed:.2} / {s99:.2} / {smax:.2} | {} / {} | {} |",
+                    case.name(),
+                    s.shadow.len(),
+                    it.get(it.len() / 2).copied().unwrap_or(0),
+                    it.last().copied().unwrap_or(0),
+                    s.failed
+                );
+            }
+        }
+    }
+}

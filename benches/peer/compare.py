@@ -1,0 +1,214 @@
+"""Solves every exported instance with the CasADi peer, checks it against ours, times both.
+
+Input: ``target/peer/*.json`` from ``cargo bench -p nmpc-benches --bench peer_instances``.
+
+Per instance, three checks (each can fail the run, exit code 1):
+1. bounds: the peer's bounds, from the documented rules, equal the ones our IPOPT received;
+2. model: the peer's objective and constraints at our start point and at our solution equal ours
+   (rel. 1e-9 on f, |Δg| <= 1e-9 (1 + |g|));
+3. optimum: the peer, started from the same primal-dual point with the same options, converges
+   to the same optimum: objective rel. diff <= 1e-6, primal max abs diff <= 1e-5 (the variable
+   order is the same in both, so the mapping is the identity).
+
+Timing: every instance is solved once, in the order of the closed loop. The table gives, per
+Table-3 case, formulation and k, our IPOPT solve times on the same instances (measured in the
+Rust run), the controller's own closed-loop solve times, and CasADi's (``t_wall_total`` of the
+nlpsol call, which includes CasADi's function evaluations).
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+from ocp_decomposed import IPOPT_INF, DecomposedOcp, make_grid, cost_scale
+
+OBJ_RTOL = 1e-6
+X_ATOL = 1e-5
+MODEL_RTOL = 1e-9
+BOUND_ATOL = 1e-12
+
+
+def finite_or_inf(v):
+    v = np.array(v, dtype=float)
+    v[v >= IPOPT_INF] = np.inf
+    v[v <= -IPOPT_INF] = -np.inf
+    return v
+
+
+def same(a, b, atol):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    both_inf = np.isinf(a) & np.isinf(b) & (np.sign(a) == np.sign(b))
+    d = np.where(both_inf, 0.0, np.abs(a - b))
+    return float(np.nanmax(d, initial=0.0)) <= atol, float(np.max(d, initial=0.0))
+
+
+def stats(seconds):
+    s = np.sort(np.asarray(seconds, float)) * 1e3
+    if len(s) == 0:
+        return dict(mean=math.nan, sd=math.nan, median=math.nan, p99=math.nan, max=math.nan)
+
+    def q(p):
+        i = min(max(math.ceil(p * len(s)), 1), len(s)) - 1
+        return float(s[i])
+
+    return dict(mean=float(s.mean()), sd=float(s.std()), median=q(0.5), p99=q(0.99), max=float(s[-1]))
+
+
+def fmt(st):
+    return f"{st['mean']:.2f} ± {st['sd']:.2f} | {st['median']:.2f} | {st['p99']:.2f} | {st['max']:.2f}"
+
+
+def run_file(path, failures, verbose):
+    with open(path) as fh:
+        data = json.load(fh)
+    s, robot = data["settings"], data["robot"]
+    ocp = DecomposedOcp(s, robot, data["ipopt_options"])
+    name = f"{data['case']} / {data['formulation']} / k={data['k']}"
+    # Static checks: sizes, grid, cost scale.
+    assert ocp.n == data["variables"], f"{name}: {ocp.n} variables, ours {data['variables']}"
+    assert ocp.m == data["constraint_rows"], f"{name}: {ocp.m} rows, ours {data['constraint_rows']}"
+    ok, d = same(make_grid(s).tau, data["stage_times"], 1e-12)
+    assert ok, f"{name}: stage times differ by {d}"
+    assert abs(cost_scale(s) - data["cost_scale"]) <= 1e-12 * data["cost_scale"], f"{name}: cost scale"
+
+    ours, casadi, iters_ours, iters_casadi = [], [], [], []
+    worst = dict(obj=0.0, x=0.0, model_f=0.0, model_g=0.0, bounds=0.0)
+    compared = 0
+    for inst in data["instances"]:
+        tag = f"{name} solve {inst['index']} (t0 = {inst['t0']:.3f} s)"
+        p = ocp.parameters(inst)
+        bounds = ocp.bounds(inst)
+        for mine, theirs, what in zip(bounds, ("x_l", "x_u", "g_l", "g_u"), ("x_l", "x_u", "g_l", "g_u")):
+            ok, d = same(mine, finite_or_inf(inst[theirs]), BOUND_ATOL)
+            worst["bounds"] = max(worst["bounds"], d)
+            if not ok:
+                failures.append(f"{tag}: bounds {what} differ by {d:.3e}")
+        for xk, fk, gk in (("x0", "f_x0", "g_x0"), ("x", "f_x", "g_x")):
+            f, g = ocp.evaluate(np.array(inst[xk]), p)
+            rf = abs(f - inst[fk]) / max(1.0, abs(inst[fk]))
+            g_ref = np.array(inst[gk])
+            dg = float(np.max(np.abs(g - g_ref) / (1.0 + np.abs(g_ref)), initial=0.0))
+            worst["model_f"] = max(worst["model_f"], rf)
+            worst["model_g"] = max(worst["model_g"], dg)
+            if rf > MODEL_RTOL:
+                failures.append(f"{tag}: objective at {xk} {f!r} vs ours {inst[fk]!r} (rel {rf:.2e})")
+            if dg > MODEL_RTOL:
+                failures.append(f"{tag}: constraints at {xk} differ by {dg:.2e} (scaled)")
+        warm = bool(inst["warm"])
+        lam_x0 = np.array(inst["z_u0"]) - np.array(inst["z_l0"])
+        x, f, _, _, st, _wall = ocp.solve(
+            inst, p, bounds, np.array(inst["x0"]), lam_x0, np.array(inst["lambda0"]), warm
+        )
+        casadi.append(st["t_wall_total"])
+        iters_casadi.append(st["iter_count"])
+        ours.append(inst["seconds"])
+        iters_ours.append(inst["iterations"])
+        converged_ours = inst["status"] in ("Converged", "Acceptable")
+        converged_peer = st["return_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        if not converged_ours:
+            # Our solve failed (iteration limit, ...): nothing to compare the optimum with.
+            print(f"  note: {tag}: our status {inst['status']}, peer {st['return_status']}")
+            continue
+        if not converged_peer:
+            failures.append(f"{tag}: peer status {st['return_status']} where ours converged")
+            continue
+        compared += 1
+        rel = abs(f - inst["objective"]) / max(1e-12, abs(inst["objective"]))
+        dx = float(np.max(np.abs(x - np.array(inst["x"]))))
+        worst["obj"], worst["x"] = max(worst["obj"], rel), max(worst["x"], dx)
+        if verbose:
+            print(f"  {tag}: obj rel {rel:.1e}, |dx| {dx:.1e}, iter ours {inst['iterations']} peer {st['iter_count']}")
+        if rel > OBJ_RTOL:
+            failures.append(f"{tag}: objective {f!r} vs ours {inst['objective']!r} (rel {rel:.2e})")
+        if dx > X_ATOL:
+            i = int(np.argmax(np.abs(x - np.array(inst["x"]))))
+            failures.append(f"{tag}: primal differs by {dx:.2e} at variable {i}")
+    return dict(
+        case=data["case"],
+        formulation=data["formulation"],
+        k=data["k"],
+        n=len(data["instances"]),
+        compared=compared,
+        ours=stats(ours),
+        controller=stats(data["controller_seconds"]),
+        casadi=stats(casadi),
+        it_ours=int(np.median(iters_ours)) if iters_ours else 0,
+        it_casadi=int(np.median(iters_casadi)) if iters_casadi else 0,
+        worst=worst,
+    )
+
+
+CASE_ORDER = {"no obstacle": 0, "one obstacle": 1, "obstacle + band": 2}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dir", default=os.path.join(os.path.dirname(__file__), "..", "..", "target", "peer"))
+    ap.add_argument("--out", default=None, help="also write the markdown table here")
+    ap.add_argument("-v", "--verbose", action="store_true")
+    args = ap.parse_args()
+    files = sorted(glob.glob(os.path.join(args.dir, "*.json")))
+    if not files:
+        print(f"no instances in {args.dir}: run cargo bench -p nmpc-benches --bench peer_instances", file=sys.stderr)
+        return 2
+    import casadi
+
+    failures, rows = [], []
+    for path in files:
+        print(f"{os.path.basename(path)} ...", flush=True)
+        rows.append(run_file(path, failures, args.verbose))
+    rows.sort(key=lambda r: (CASE_ORDER.get(r["case"], 9), r["formulation"] != "differential", r["k"]))
+    lines = [
+        f"CasADi {casadi.__version__} (bundled IPOPT, MUMPS) vs ours (Debian IPOPT 3.11.9, MUMPS); times in ms.",
+        "",
+        "| case | formulation | k | solves (optimum compared) | ours: mean ± σ | median | p99 | max | "
+        "CasADi: mean ± σ | median | p99 | max | CasADi / ours median, p99 | iterations ours / CasADi (median) | "
+        "controller (closed loop) median, p99 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        o, c, cl = r["ours"], r["casadi"], r["controller"]
+        lines.append(
+            f"| {r['case']} | {r['formulation']} | {r['k']} | {r['n']} ({r['compared']}) | {fmt(o)} | {fmt(c)} | "
+            f"{c['median'] / o['median']:.1f}×, {c['p99'] / o['p99']:.1f}× | {r['it_ours']} / {r['it_casadi']} | "
+            f"{cl['median']:.2f}, {cl['p99']:.2f} |"
+        )
+    lines += [
+        "",
+        "Largest differences over all instances of a run (peer vs ours):",
+        "",
+        "| case | formulation | k | objective (rel.) | primal (abs.) | model f at start/solution (rel.) | "
+        "model g (scaled) | bounds (abs.) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        w = r["worst"]
+        lines.append(
+            f"| {r['case']} | {r['formulation']} | {r['k']} | {w['obj']:.1e} | {w['x']:.1e} | {w['model_f']:.1e} | "
+            f"{w['model_g']:.1e} | {w['bounds']:.1e} |"
+        )
+    table = "\n".join(lines)
+    print()
+    print(table)
+    if args.out:
+        with open(args.out, "w") as fh:
+            fh.write(table + "\n")
+    print()
+    if failures:
+        print(f"{len(failures)} MISMATCHES:", file=sys.stderr)
+        for f in failures[:50]:
+            print("  " + f, file=sys.stderr)
+        return 1
+    print(f"all checks passed: tolerances objective rel {OBJ_RTOL}, primal abs {X_ATOL}, model rel {MODEL_RTOL}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
