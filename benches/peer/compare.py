@@ -45,8 +45,12 @@ def finite_or_inf(v):
 def same(a, b, atol):
     a, b = np.asarray(a, float), np.asarray(b, float)
     both_inf = np.isinf(a) & np.isinf(b) & (np.sign(a) == np.sign(b))
-    d = np.where(both_inf, 0.0, np.abs(a - b))
-    return float(np.nanmax(d, initial=0.0)) <= atol, float(np.max(d, initial=0.0))
+    with np.errstate(invalid="ignore"):
+        d = np.abs(a - b)
+    d[both_inf] = 0.0
+    d[np.isnan(d)] = np.inf
+    worst = float(np.max(d, initial=0.0))
+    return worst <= atol, worst
 
 
 def stats(seconds):
@@ -78,7 +82,7 @@ def run_file(path, failures, verbose):
     assert ok, f"{name}: stage times differ by {d}"
     assert abs(cost_scale(s) - data["cost_scale"]) <= 1e-12 * data["cost_scale"], f"{name}: cost scale"
 
-    ours, casadi, iters_ours, iters_casadi = [], [], [], []
+    ours, casadi, casadi_call, iters_ours, iters_casadi = [], [], [], [], []
     worst = dict(obj=0.0, x=0.0, model_f=0.0, model_g=0.0, bounds=0.0)
     compared = 0
     for inst in data["instances"]:
@@ -103,10 +107,11 @@ def run_file(path, failures, verbose):
                 failures.append(f"{tag}: constraints at {xk} differ by {dg:.2e} (scaled)")
         warm = bool(inst["warm"])
         lam_x0 = np.array(inst["z_u0"]) - np.array(inst["z_l0"])
-        x, f, _, _, st, _wall = ocp.solve(
+        x, f, _, _, st, wall = ocp.solve(
             inst, p, bounds, np.array(inst["x0"]), lam_x0, np.array(inst["lambda0"]), warm
         )
         casadi.append(st["t_wall_total"])
+        casadi_call.append(wall)
         iters_casadi.append(st["iter_count"])
         ours.append(inst["seconds"])
         iters_ours.append(inst["iterations"])
@@ -139,6 +144,7 @@ def run_file(path, failures, verbose):
         ours=stats(ours),
         controller=stats(data["controller_seconds"]),
         casadi=stats(casadi),
+        casadi_call=stats(casadi_call),
         it_ours=int(np.median(iters_ours)) if iters_ours else 0,
         it_casadi=int(np.median(iters_casadi)) if iters_casadi else 0,
         worst=worst,

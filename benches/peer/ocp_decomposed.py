@@ -246,7 +246,7 @@ class DecomposedOcp:
                 "peer_warm" if warm else "peer_cold",
                 "ipopt",
                 self.nlp,
-                {"ipopt": o, "print_time": False, "calc_lam_p": False},
+                {"ipopt": o, "print_time": False, "record_time": True, "calc_lam_p": False},
             )
 
     # ------------------------------------------------------------------------------------------
