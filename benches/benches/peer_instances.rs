@@ -1,9 +1,11 @@
 //! Exports the exact OCP instances of the paper's closed-loop motion, with our IPOPT solutions and
 //! solve times, for the CasADi peer in `benches/peer/` (issue 7).
 //!
-//! `cargo bench -p nmpc-benches --bench peer_instances` writes one JSON file per Table-3 case,
-//! formulation and `k` into `target/peer/` (`PEER_OUT` overrides the folder), then prints a
-//! summary table of our solve times.
+//! `cargo bench -p nmpc-benches --bench peer_instances [FILTER]` writes one JSON file per
+//! Table-3 case, formulation and `k` into `target/peer/` (`PEER_OUT` overrides the folder), then
+//! prints a summary table of our solve times. Each solve is repeated from the same start point
+//! and timed as the fastest of `PEER_REPEAT` (default 3) runs, so that the load of a shared
+//! machine distorts the comparison less; the peer does the same.
 //!
 //! For every run the [`Controller`] drives the paper's motion in closed loop (ideal robot, 2.5 s,
 //! as `closed_loop_solve_times`). Its own solve times are recorded. Every time it solves, a
@@ -202,6 +204,7 @@ fn solve_and_export(
     index: usize,
     warm: bool,
     spheres: &[Sphere],
+    repeat: usize,
 ) -> Export {
     let sizes = solver.sizes();
     let (n, m) = (sizes.variables, sizes.constraints);
@@ -214,6 +217,20 @@ fn solve_and_export(
     solver.set_warm_start(warm);
     let report = solver.solve(None);
     let sol = solver.point().clone();
+    // The same solve again from the same point: the fastest of `repeat` is the time (the machine
+    // is shared; the peer does the same).
+    let mut seconds = report.seconds;
+    for _ in 1..repeat {
+        solver.point_mut().copy_from(&start);
+        solver.set_warm_start(warm);
+        let again = solver.solve(None);
+        assert_eq!(
+            again.iterations, report.iterations,
+            "a repeated solve took another path"
+        );
+        seconds = seconds.min(again.seconds);
+    }
+    solver.point_mut().copy_from(&sol);
     let mut g1 = vec![0.0; m];
     let f1 = solver.nlp_mut().objective(&sol.x);
     solver.nlp_mut().constraints(&sol.x, &mut g1);
@@ -244,7 +261,7 @@ fn solve_and_export(
          \"spheres\":[{}],\"band\":{},\"elbow_interval\":{},\"warm\":{warm},\
          \"x_l\":{},\"x_u\":{},\"g_l\":{},\"g_u\":{},\
          \"x0\":{},\"z_l0\":{},\"z_u0\":{},\"lambda0\":{},\"f_x0\":{},\"g_x0\":{},\
-         \"status\":{},\"ipopt_status\":{},\"iterations\":{},\"seconds\":{},\"objective\":{},\
+         \"status\":{},\"ipopt_status\":{},\"iterations\":{},\"seconds\":{},\"seconds_first\":{},\"objective\":{},\
          \"x\":{},\"z_l\":{},\"z_u\":{},\"lambda\":{},\"f_x\":{},\"g_x\":{},\"max_slack\":{}}}",
         num(d.t0),
         arr(d.q0.iter()),
@@ -266,6 +283,7 @@ fn solve_and_export(
         string(&status),
         report.ipopt_status,
         report.iterations,
+        num(seconds),
         num(report.seconds),
         num(report.objective),
         arr(&sol.x),
@@ -278,7 +296,7 @@ fn solve_and_export(
     );
     Export {
         json,
-        seconds: report.seconds,
+        seconds,
         iterations: report.iterations,
         converged: matches!(report.status, SolveStatus::Converged | SolveStatus::Acceptable),
     }
@@ -313,7 +331,7 @@ struct Summary {
 }
 
 /// Runs one closed loop with its shadow problem and writes its JSON file.
-fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path) -> Summary {
+fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, repeat: usize) -> Summary {
     let (mut c, mut q) = paper_controller(case, formulation, k);
     let robot = c.robot().clone();
     let settings = c.settings().clone();
@@ -385,7 +403,7 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path) ->
                     false
                 }
             };
-            let e = solve_and_export(&mut solver, items.len(), warm, &spheres);
+            let e = solve_and_export(&mut solver, items.len(), warm, &spheres, repeat);
             summary.shadow.push(e.seconds);
             summary.shadow_iterations.push(e.iterations);
             if e.converged {
@@ -412,7 +430,7 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path) ->
     let json = format!(
         "{{\"case\":{},\"case_slug\":{},\"formulation\":{},\"k\":{k},\"settings\":{},\"robot\":{},\
          \"ipopt_options\":{},\"stage_times\":{},\"cost_scale\":{},\"variables\":{},\"constraint_rows\":{},\
-         \"controller_seconds\":{},\"instances\":[{}]}}",
+         \"repeat\":{repeat},\"controller_seconds\":{},\"instances\":[{}]}}",
         string(case.name()),
         string(slug),
         string(form),
@@ -442,7 +460,16 @@ fn main() {
     if let Err(e) = std::fs::create_dir_all(&out) {
         panic!("create {}: {e}", out.display());
     }
-    println!("exporting to {}", out.display());
+    let repeat = std::env::var("PEER_REPEAT")
+        .ok()
+        .and_then(|r| r.parse::<usize>().ok())
+        .unwrap_or(3)
+        .max(1);
+    let out = out.canonicalize().unwrap_or(out);
+    println!(
+        "exporting to {} (each solve timed as the fastest of {repeat})",
+        out.display()
+    );
     println!(
         "| case | formulation | k | solves | controller mean ± σ [ms] | controller median / p99 / max [ms] | \
          shadow mean ± σ [ms] | shadow median / p99 / max [ms] | shadow iterations median / max | failed |"
@@ -455,7 +482,7 @@ fn main() {
                 if filter.as_ref().is_some_and(|f| !name.contains(f.as_str())) {
                     continue;
                 }
-                let s = run(case, formulation, k, &out);
+                let s = run(case, formulation, k, &out, repeat);
                 let (cm, cs, cmed, c99, cmax) = stats(&s.controller);
                 let (sm, ss, smed, s99, smax) = stats(&s.shadow);
                 let mut it = s.shadow_iterations.clone();

@@ -249,6 +249,35 @@ class DecomposedOcp:
                 {"ipopt": o, "print_time": False, "record_time": True, "calc_lam_p": False},
             )
 
+    def refiner(self):
+        """A second nlpsol with tol 1e-12, warm-started at a given primal-dual point: it moves a
+        solution to the KKT point it approximates, to tell a solver's termination precision from
+        a different local optimum (used by compare.py only, never timed)."""
+        if not hasattr(self, "_refiner"):
+            push = 1e-12
+            o = {
+                "tol": 1e-12,
+                "max_iter": 200,
+                "nlp_scaling_method": "none",
+                "warm_start_init_point": "yes",
+                "mu_init": 1e-9,
+                "warm_start_bound_push": push,
+                "warm_start_bound_frac": push,
+                "warm_start_slack_bound_push": push,
+                "warm_start_slack_bound_frac": push,
+                "warm_start_mult_bound_push": push,
+                "print_level": 0,
+                "sb": "yes",
+            }
+            self._refiner = ca.nlpsol("peer_refine", "ipopt", self.nlp, {"ipopt": o, "print_time": False})
+        return self._refiner
+
+    def refine(self, p, bounds, x, lam_x, lam_g):
+        """(x, f, status) of the tol-1e-12 solve started at (x, lam_x, lam_g)."""
+        lbx, ubx, lbg, ubg = bounds
+        r = self.refiner()(x0=x, lam_x0=lam_x, lam_g0=lam_g, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        return np.array(r["x"]).reshape(-1), float(r["f"]), self.refiner().stats()["return_status"]
+
     # ------------------------------------------------------------------------------------------
     # Layout helpers (problem.rs Layout)
     # ------------------------------------------------------------------------------------------
