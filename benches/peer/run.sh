@@ -12,6 +12,10 @@ root="$(cd "$here/../.." && pwd)"
 out="$root/target/peer"
 venv="$here/.venv"
 
+machine() {
+    echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ), nproc $(nproc), $(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //'), load average $(cut -d' ' -f1-3 /proc/loadavg)"
+}
+echo "== machine: $(machine)"
 echo "== 1/3 export instances (cargo bench -p nmpc-benches --bench peer_instances)"
 rm -rf "$out"
 mkdir -p "$out"
@@ -30,3 +34,4 @@ fi
 
 echo "== 3/3 compare (CasADi peer vs ours)"
 "$venv/bin/python" "$here/compare.py" --dir "$out" --out "$out/table.md"
+echo "== done: $(machine)"
