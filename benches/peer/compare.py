@@ -8,7 +8,11 @@ Per instance, three checks (each can fail the run, exit code 1):
    (rel. 1e-9 on f, |Δg| <= 1e-9 (1 + |g|));
 3. optimum: the peer, started from the same primal-dual point with the same options, converges
    to the same optimum: objective rel. diff <= 1e-6, primal max abs diff <= 1e-5 (the variable
-   order is the same in both, so the mapping is the identity).
+   order is the same in both, so the mapping is the identity). Where that fails, both solutions
+   are refined (tol 1e-12, peer's model): they pass as the same KKT point when the refined
+   points coincide (1e-6), each solution is within 1e-4 of it and our objective within rel. 1e-6
+   of the peer's there; as another local optimum when the refined points differ but each
+   solution is within 1e-4 of its own (README.md says why 1e-4).
 
 Timing: every instance is solved in the order of the closed loop, `repeat` times from the same
 start point (as many as the Rust side used, in the JSON), and timed as the fastest of them: the
@@ -158,13 +162,15 @@ def run_file(path, failures, precision, local, verbose):
         d_ours = float(np.max(np.abs(x_ours - r_ours)))
         d_peer = float(np.max(np.abs(x - r_peer)))
         d_kkt = float(np.max(np.abs(r_ours - r_peer)))
-        refined_ok = st_o == "Solve_Succeeded" and st_p == "Solve_Succeeded"
+        # Our objective must be the peer's objective at the KKT point ours approximates.
+        f_ours_rel = abs(inst["objective"] - f_r_ours) / max(1e-12, abs(f_r_ours))
+        refined_ok = st_o == "Solve_Succeeded" and st_p == "Solve_Succeeded" and f_ours_rel <= OBJ_RTOL
         worst["refined_ours"] = max(worst["refined_ours"], d_ours)
         worst["refined_peer"] = max(worst["refined_peer"], d_peer)
         note = (
             f"{tag}: direct check obj rel {rel:.1e}, |dx| {dx:.1e}; refined (tol 1e-12): "
             f"|x_ours - x*| {d_ours:.1e}, |x_peer - x*| {d_peer:.1e}, |x*_ours - x*_peer| {d_kkt:.1e}, "
-            f"f* {f_r_ours!r} / {f_r_peer!r}"
+            f"f* {f_r_ours!r} / {f_r_peer!r} (ours vs its f*: rel {f_ours_rel:.1e})"
         )
         if refined_ok and d_kkt <= REFINED_ATOL and max(d_ours, d_peer) <= TERMINATION_ATOL:
             precision.append(note)
