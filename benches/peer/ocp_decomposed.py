@@ -235,7 +235,9 @@ class DecomposedOcp:
             "sb": "yes",
         }
         if ipopt_options:
-            base.update({key: v for key, v in ipopt_options.items() if key in base})
+            # Every option our solver got (exported by peer_instances.rs) overrides the above, so
+            # an option added on the Rust side reaches the peer without a change here.
+            base.update(ipopt_options)
         self.solvers = {}
         for warm in (False, True):
             o = dict(base)
