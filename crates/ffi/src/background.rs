@@ -4,7 +4,7 @@
 //! The Rust controller's commands do not depend on the measurement: each OCP starts from the
 //! *command* state (see `nmpc_ocp::nmpc`), and the measurement only raises
 //! [`flags::DEVIATION`]. So the solver thread can run the unchanged controller a fixed
-//! *look-ahead* in front of the robot: it steps it at the robot's grid times `t0 + k·cycle` with
+//! *look-ahead* in front of the robot: it steps it at the robot's grid times `t0 + k cycle` with
 //! its own last command as the measurement, and pushes every command, with its report, into a
 //! single-producer single-consumer [`ring`](crate::ring). It keeps the ring filled to
 //! `lead_cycles`, which covers one solve at its deadline, then sleeps. No control logic is

@@ -11,7 +11,7 @@
 //! * outputs are written only when the call returns `NMPC_OK` or `NMPC_DEGRADED`;
 //! * a status code's number is never reused.
 //!
-//! Poses are row-major 4×4 homogeneous matrices (`double[16]`, metres) of the tool frame in the
+//! Poses are row-major 4x4 homogeneous matrices (`double[16]`, metres) of the tool frame in the
 //! world frame {w}; joint vectors are `double[6]`, radians. See `docs/c-api.md`.
 //!
 //! Threads: a handle may be moved between threads but must not be used by two threads at once;
@@ -85,6 +85,9 @@ pub type NmpcMode = u32;
 pub const NMPC_MODE_SYNCHRONOUS: NmpcMode = 0;
 /// Mode: a solver thread computes commands ahead; `nmpc_controller_step` never waits for it.
 pub const NMPC_MODE_BACKGROUND: NmpcMode = 1;
+
+/// An `NmpcStatus` as C passes it: any integer.
+pub type NmpcStatusValue = i32;
 
 const VERSION: &CStr = match CStr::from_bytes_with_nul(concat!(env!("CARGO_PKG_VERSION"), "\0").as_bytes()) {
     Ok(v) => v,
@@ -161,10 +164,10 @@ pub extern "C" fn nmpc_version() -> *const c_char {
 /// The header declares the parameter as `NmpcStatus`; it is read as an integer here, so that
 /// any value a C caller passes is defined behaviour.
 #[unsafe(no_mangle)]
-pub extern "C" fn nmpc_status_str(status: i32) -> *const c_char {
+pub extern "C" fn nmpc_status_str(status: NmpcStatusValue) -> *const c_char {
     usize::try_from(status)
         .ok()
-        .and_then(|i| NmpcStatus::ALL.get(i))
+        .and_then(|i| status::ALL.get(i))
         .map_or(c"unknown status", |s| s.text())
         .as_ptr()
 }
@@ -203,7 +206,7 @@ pub unsafe extern "C" fn nmpc_config_check(
 }
 
 /// Creates a controller from a TOML configuration (`config_toml`; NULL or "" = the paper's
-/// defaults: the Stäubli TX2-90, synchronous mode) and writes it to `*out`.
+/// defaults: the Staubli TX2-90, synchronous mode) and writes it to `*out`.
 ///
 /// The format is the one of the Rust API and the simulator (`nmpc_ocp::config`); relative robot
 /// file paths resolve against the current directory. On failure `*out` is untouched; call
@@ -321,7 +324,7 @@ pub unsafe extern "C" fn nmpc_controller_reset(ctl: *mut NmpcController, t: f64,
     }
 }
 
-/// Plans a motion of the tool to `pose` (row-major 4×4, {w}, metres) from the current command
+/// Plans a motion of the tool to `pose` (row-major 4x4, {w}, metres) from the current command
 /// state, starting at `t_start` (s), taking `duration` s (`duration <= 0`: the shortest within
 /// the limits). Replaces the current goal; on failure the current reference is kept.
 ///
@@ -562,7 +565,7 @@ pub unsafe extern "C" fn nmpc_controller_lead(ctl: *mut NmpcController, seconds:
 }
 
 /// Forward kinematics of the controller's robot: writes the tool pose at joints `q` (radians)
-/// to `pose` (row-major 4×4, {w}, metres).
+/// to `pose` (row-major 4x4, {w}, metres).
 ///
 /// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN). Does not change the controller;
 /// do not call it concurrently with another call on the same handle.
@@ -596,8 +599,8 @@ pub unsafe extern "C" fn nmpc_fk(ctl: *const NmpcController, q: *const f64, pose
 }
 
 /// Inverse kinematics of the controller's robot: writes every real solution for the tool pose
-/// `pose` (row-major 4×4, {w}, metres) — up to 8, each angle in (-pi, pi], also those outside
-/// the joint bounds — to `solutions` (6 doubles each, solution-major) and their count to `*n`.
+/// `pose` (row-major 4x4, {w}, metres): up to 8, each angle in (-pi, pi], also those outside
+/// the joint bounds: to `solutions` (6 doubles each, solution-major) and their count to `*n`.
 /// The order is the library's branch order (shoulder, elbow, wrist).
 ///
 /// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, not a rigid transform),

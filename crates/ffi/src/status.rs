@@ -45,22 +45,22 @@ pub enum NmpcStatus {
 
 use NmpcStatus::*;
 
-impl NmpcStatus {
-    /// Every status, in numeric order.
-    pub const ALL: [NmpcStatus; 11] = [
-        NMPC_OK,
-        NMPC_DEGRADED,
-        NMPC_ERR_NULL,
-        NMPC_ERR_INVALID_INPUT,
-        NMPC_ERR_CONFIG,
-        NMPC_ERR_UNREACHABLE,
-        NMPC_ERR_INTERNAL,
-        NMPC_ERR_POISONED,
-        NMPC_ERR_PLANNER,
-        NMPC_ERR_SOLVER,
-        NMPC_ERR_NOT_RESET,
-    ];
+/// Every status, in numeric order.
+pub(crate) const ALL: [NmpcStatus; 11] = [
+    NMPC_OK,
+    NMPC_DEGRADED,
+    NMPC_ERR_NULL,
+    NMPC_ERR_INVALID_INPUT,
+    NMPC_ERR_CONFIG,
+    NMPC_ERR_UNREACHABLE,
+    NMPC_ERR_INTERNAL,
+    NMPC_ERR_POISONED,
+    NMPC_ERR_PLANNER,
+    NMPC_ERR_SOLVER,
+    NMPC_ERR_NOT_RESET,
+];
 
+impl NmpcStatus {
     /// A static, NUL-terminated description.
     pub fn text(self) -> &'static std::ffi::CStr {
         match self {
@@ -137,11 +137,11 @@ mod tests {
     #[test]
     fn codes_are_stable_and_distinct() {
         // The ABI: these numbers may never change.
-        for (i, s) in NmpcStatus::ALL.iter().enumerate() {
+        for (i, s) in ALL.iter().enumerate() {
             assert_eq!(*s as i32, i as i32);
         }
-        let texts: std::collections::HashSet<_> = NmpcStatus::ALL.iter().map(|s| s.text()).collect();
-        assert_eq!(texts.len(), NmpcStatus::ALL.len());
+        let texts: std::collections::HashSet<_> = ALL.iter().map(|s| s.text()).collect();
+        assert_eq!(texts.len(), ALL.len());
     }
 
     #[test]
