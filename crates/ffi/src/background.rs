@@ -136,6 +136,8 @@ pub struct Background {
     diverged: bool,
     resync_pending: bool,
     last_info: StepInfo,
+    /// Time of the last step (or reset).
+    last_time: f64,
 }
 
 /// What one background step did, beyond the command.
@@ -215,6 +217,7 @@ impl Background {
             diverged: false,
             resync_pending: false,
             last_info: EMPTY_INFO,
+            last_time: f64::NEG_INFINITY,
         })
     }
 
@@ -251,6 +254,7 @@ impl Background {
         self.diverged = false;
         self.resync_pending = false;
         self.last_info = EMPTY_INFO;
+        self.last_time = t;
         let start = Instant::now();
         loop {
             while self.consumer.front().is_some_and(|s| s.epoch < self.epoch) {
@@ -308,7 +312,17 @@ impl Background {
 
     /// One robot cycle at `t`; `q_measured = None` skips the deviation check (an invalid
     /// measurement). Never blocks, never allocates.
-    pub fn step(&mut self, t: f64, q_measured: Option<&Vector6<f64>>) -> (Vector6<f64>, StepInfo, Miss) {
+    ///
+    /// # Errors
+    /// [`Error::InvalidSettings`] (field `t`) for a time before the last step; nothing changes.
+    pub fn step(&mut self, t: f64, q_measured: Option<&Vector6<f64>>) -> Result<(Vector6<f64>, StepInfo, Miss), Error> {
+        if t < self.last_time {
+            return Err(Error::InvalidSettings {
+                field: "t",
+                problem: String::new(),
+            });
+        }
+        self.last_time = t;
         let h = self.cycle;
         let mut deviation = 0;
         if let Some(q) = q_measured
@@ -343,7 +357,7 @@ impl Background {
             }
         };
         info.flags |= deviation;
-        (q, info, miss)
+        Ok((q, info, miss))
     }
 
     /// The command the thread computed for `t`, dropping older ones.

@@ -355,7 +355,9 @@ impl NmpcController {
                 })
             }
             Engine::Background(b) => {
-                let (q, info, miss) = b.step(t, valid.then_some(q_measured));
+                let (q, info, miss) = b
+                    .step(t, valid.then_some(q_measured))
+                    .map_err(|_| Fail::new(NmpcStatus::NMPC_ERR_INVALID_INPUT, "t is before the last step"))?;
                 Ok(Stepped {
                     q,
                     info,
