@@ -1,5 +1,6 @@
 //! The C API called as C calls it: the paper's motion in both modes, and the input, pointer and
 //! panic discipline of every entry point.
+#![allow(clippy::unwrap_used)] // helpers outside #[test] functions
 
 mod common;
 
@@ -111,7 +112,7 @@ fn null_pointers_are_refused() {
         // SAFETY: static strings.
         let text = unsafe { CStr::from_ptr(nmpc_status_str(s)) }.to_str().unwrap();
         assert!(!text.is_empty());
-        if s > 10 || s < 0 {
+        if !(0..=10).contains(&s) {
             assert_eq!(text, "unknown status");
         }
     }
