@@ -25,8 +25,10 @@ ln -sf "libnmpc_decomp.so.$MAJOR" "$PREFIX/lib/libnmpc_decomp.so"
 install -m 0644 "$TARGET/libnmpc_decomp.a" "$PREFIX/lib/libnmpc_decomp.a"
 install -m 0644 include/nmpc_decomp.h include/nmpc_decomp.hpp "$PREFIX/include/"
 
-# Libs.private: what a static link of libnmpc_decomp.a needs besides IPOPT (Rust's std and the
-# C++ shim of ipopt-sys); `pkg-config --static` adds IPOPT's own through Requires.private.
+# Libs.private: what a static link of libnmpc_decomp.a needs: IPOPT (Debian's shared libipopt, which
+# brings MUMPS and BLAS itself), the C++ runtime of ipopt-sys's shim, and Rust's std. Not
+# `Requires.private: ipopt`: Debian's ipopt.pc lists -lblas -llapack for static links, which have
+# no development links on a machine with only coinor-libipopt-dev.
 cat > "$PREFIX/lib/pkgconfig/nmpc_decomp.pc" <<PC
 prefix=$PREFIX
 libdir=\${prefix}/lib
@@ -35,9 +37,8 @@ includedir=\${prefix}/include
 Name: nmpc_decomp
 Description: Decomposed NMPC for 6-axis robot arms (C API of nmpc-decomp)
 Version: $VERSION
-Requires.private: ipopt
 Libs: -L\${libdir} -lnmpc_decomp
-Libs.private: -lstdc++ -lgcc_s -lpthread -ldl -lm -lc
+Libs.private: -lipopt -lstdc++ -lgcc_s -lpthread -ldl -lm -lc
 Cflags: -I\${includedir}
 PC
 

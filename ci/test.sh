@@ -16,3 +16,6 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 
 echo "== cargo test"
 cargo test --workspace --locked
+
+echo "== C ABI: header, install, C/C++ examples under ASan+UBSan, real-time proof"
+bash ci/c-examples.sh

@@ -3,7 +3,9 @@
  * p = (0.110, -0.350, -0.405) m to (0.780, 0.390, -0.405) m, pointing down (R = diag(-1, 1, -1)),
  * from t0 = 0.5 s to t1 = 2 s, on a 4 ms cycle, with an ideal robot (measured = commanded).
  *
- *   paper_motion [synchronous|background]
+ *   paper_motion [synchronous|background] [CONFIG.toml]
+ *
+ * Without CONFIG.toml the paper's defaults are used (config/paper.toml), in the given mode.
  *
  * Background mode is paced in real time (one step every 4 ms), as a PLC would call it.
  * Exits 0 when the final tool position is within 1 mm of the goal and no call failed (DEGRADED
@@ -30,8 +32,21 @@ static int fail(NmpcController *ctl, const char *what, NmpcStatus s) {
 
 int main(int argc, char **argv) {
   const int background = argc > 1 && strcmp(argv[1], "background") == 0;
-  const char *config = background ? "mode = \"background\"\n" : "";
   NmpcController *ctl = NULL;
+  char text[4096] = "", config[4096 + 64];
+  if (argc > 2) {
+    FILE *f = fopen(argv[2], "r");
+    if (!f) {
+      fprintf(stderr, "cannot open %s\n", argv[2]);
+      return 1;
+    }
+    size_t len = fread(text, 1, sizeof text - 1, f);
+    text[len] = 0;
+    fclose(f);
+  }
+  /* Keys may not repeat in TOML: the mode is prepended only when the file has none. */
+  const int has_mode = strncmp(text, "mode", 4) == 0 || strstr(text, "\nmode") != NULL;
+  snprintf(config, sizeof config, "%s%s", has_mode ? "" : (background ? "mode = \"background\"\n" : ""), text);
   NmpcStatus s = nmpc_controller_new(config, &ctl);
   if (s != NMPC_OK) {
     char message[512];
@@ -58,7 +73,7 @@ int main(int argc, char **argv) {
 
   const int cycles = (int)lround(3.5 / h);
   int degraded = 0;
-  double worst_error = 0.0;
+  double worst_error = 0.0, slowest_solve = 0.0;
   struct timespec next;
   clock_gettime(CLOCK_MONOTONIC, &next);
   for (int i = 0; i < cycles; ++i) {
@@ -69,6 +84,7 @@ int main(int argc, char **argv) {
     } else if (s != NMPC_OK) {
       return fail(ctl, "step", s);
     }
+    if (info.solved && info.solve_seconds > slowest_solve) slowest_solve = info.solve_seconds;
     if (i * h >= 0.5 && i * h <= 2.0 && info.position_error > worst_error) worst_error = info.position_error;
     if (background) {
       next.tv_nsec += (long)(h * 1e9);
@@ -84,8 +100,9 @@ int main(int argc, char **argv) {
   if ((s = nmpc_fk(ctl, q, pose)) != NMPC_OK) return fail(ctl, "nmpc_fk", s);
   const double dx = pose[3] - goal[3], dy = pose[7] - goal[7], dz = pose[11] - goal[11];
   const double error = sqrt(dx * dx + dy * dy + dz * dz);
-  printf("%d cycles, %d degraded; tracking error during the motion <= %.3f mm; final error %.4f mm\n",
-         cycles, degraded, worst_error * 1e3, error * 1e3);
+  printf("%d cycles, %d degraded; slowest adopted solve %.1f ms; tracking error during the motion <= %.3f mm; "
+         "final error %.4f mm\n",
+         cycles, degraded, slowest_solve * 1e3, worst_error * 1e3, error * 1e3);
   nmpc_controller_free(ctl);
   if (error >= 1e-3) {
     fprintf(stderr, "FAILED: final error %.4f mm (limit 1 mm), %d degraded cycles\n", error * 1e3, degraded);

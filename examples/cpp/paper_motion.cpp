@@ -1,5 +1,5 @@
 // The paper's motion (Section 4.2) through the RAII wrapper nmpc_decomp.hpp; see
-// examples/c/paper_motion.c for the set-up. Exits 0 when the final tool position is within 1 mm
+// examples/c/paper_motion.c for the set-up.   paper_motion_cpp [CONFIG.toml] Exits 0 when the final tool position is within 1 mm
 // of the goal (a DEGRADED cycle is reported, not fatal: the wall-clock deadline may be hit on a
 // loaded machine).
 #include <cmath>
@@ -12,9 +12,10 @@ static nmpc::Pose tool_down(double x, double y, double z) {
   return {-1, 0, 0, x, 0, 1, 0, y, 0, 0, -1, z, 0, 0, 0, 1};
 }
 
-int main() {
+int main(int argc, char **argv) {
   try {
-    nmpc::Controller controller;  // the paper's defaults, synchronous mode
+    // The paper's defaults, or a configuration file (argv[1]).
+    nmpc::Controller controller = argc > 1 ? nmpc::Controller::from_file(argv[1]) : nmpc::Controller();
     const nmpc::Pose start = tool_down(0.110, -0.350, -0.405);
     const nmpc::Pose goal = tool_down(0.780, 0.390, -0.405);
     nmpc::Joints q = controller.ik(start).at(0);  // front / elbow up / no flip

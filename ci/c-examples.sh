@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# The C ABI as a C/C++ integrator uses it (called by ci/test.sh):
+#  1. the committed header is what the pinned cbindgen generates (fails on any difference);
+#  2. ci/install.sh into a temporary prefix; the examples build against it through pkg-config
+#     with -Wall -Wextra -Werror (gcc, g++), shared and static;
+#  3. the C example (both modes) and the C++ example run under AddressSanitizer + UBSan, with
+#     leak detection, and must report nothing;
+#  4. the real-time proof: zero heap allocations in step() (background mode, after warm-up) and
+#     its latency over 100,000 calls (examples/c/rt_step.c).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+CBINDGEN_VERSION=0.29.4
+RT_CALLS=${RT_CALLS:-100000}
+WORK=$(mktemp -d)
+trap 'rm -rf "$WORK"' EXIT
+
+echo "== header: cbindgen $CBINDGEN_VERSION"
+if ! cbindgen --version 2>/dev/null | grep -qx "cbindgen $CBINDGEN_VERSION"; then
+  cargo install cbindgen --version "$CBINDGEN_VERSION" --locked
+fi
+(cd crates/ffi && cbindgen --quiet --config cbindgen.toml --crate nmpc-ffi --output "$WORK/nmpc_decomp.h" .)
+if ! diff -u include/nmpc_decomp.h "$WORK/nmpc_decomp.h"; then
+  echo "include/nmpc_decomp.h is stale: regenerate it with" >&2
+  echo "  (cd crates/ffi && cbindgen --config cbindgen.toml --crate nmpc-ffi --output ../../include/nmpc_decomp.h .)" >&2
+  exit 1
+fi
+
+echo "== install"
+bash ci/install.sh "$WORK/prefix"
+export PKG_CONFIG_PATH="$WORK/prefix/lib/pkgconfig"
+CFLAGS_NMPC=$(pkg-config --cflags nmpc_decomp)
+LIBS_NMPC="$(pkg-config --libs nmpc_decomp) -Wl,-rpath,$WORK/prefix/lib"
+STATIC_NMPC="-Wl,-Bstatic -lnmpc_decomp -Wl,-Bdynamic $(pkg-config --static --libs nmpc_decomp | sed 's/-lnmpc_decomp//')"
+WARN="-Wall -Wextra -Werror"
+SAN="-g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all"
+
+echo "== build (gcc/g++ $WARN)"
+# shellcheck disable=SC2086
+{
+  gcc -std=c11 -O2 $WARN $CFLAGS_NMPC examples/c/paper_motion.c $LIBS_NMPC -lm -o "$WORK/paper_motion"
+  gcc -std=c11 -O2 $WARN $CFLAGS_NMPC examples/c/paper_motion.c $STATIC_NMPC -lm -o "$WORK/paper_motion_static"
+  g++ -std=c++17 -O2 $WARN $CFLAGS_NMPC examples/cpp/paper_motion.cpp $LIBS_NMPC -o "$WORK/paper_motion_cpp"
+  gcc -std=c11 $WARN $SAN $CFLAGS_NMPC examples/c/paper_motion.c $LIBS_NMPC -lm -o "$WORK/paper_motion_asan"
+  g++ -std=c++17 $WARN $SAN $CFLAGS_NMPC examples/cpp/paper_motion.cpp $LIBS_NMPC -o "$WORK/paper_motion_cpp_asan"
+  gcc -std=c11 -O2 $WARN $CFLAGS_NMPC examples/c/rt_step.c $LIBS_NMPC -lm -o "$WORK/rt_step"
+}
+
+echo "== run"
+"$WORK/paper_motion" synchronous
+"$WORK/paper_motion_static" synchronous
+"$WORK/paper_motion_cpp"
+
+echo "== run under AddressSanitizer + UBSan (leak detection on)"
+# IPOPT is several times slower under ASan (it allocates in every iteration): no wall-clock
+# deadline in synchronous mode, and a 0.5 s budget (look-ahead) in background mode.
+sed 's/^solve_deadline = inf.*/solve_deadline = 0.5/' config/deterministic.toml > "$WORK/asan_background.toml"
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:exitcode=86
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+"$WORK/paper_motion_asan" synchronous config/deterministic.toml
+"$WORK/paper_motion_asan" background "$WORK/asan_background.toml"
+"$WORK/paper_motion_cpp_asan" config/deterministic.toml
+unset ASAN_OPTIONS UBSAN_OPTIONS
+
+echo "== real-time proof: background step(), $RT_CALLS calls"
+"$WORK/rt_step" "$RT_CALLS"
+echo "c-examples: all passed"
