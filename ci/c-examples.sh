@@ -6,12 +6,15 @@
 #  3. the C example (both modes) and the C++ example run under AddressSanitizer + UBSan, with
 #     leak detection, and must report nothing;
 #  4. the real-time proof: zero heap allocations in step() (background mode, after warm-up) and
-#     its latency over 100,000 calls (examples/c/rt_step.c).
+#     its latency over 100,000 calls (examples/c/rt_step.c);
+#  5. the fuzz targets, on stable Rust, for a bounded time (FUZZ_SECONDS per target; the
+#     libFuzzer runs with cargo fuzz need nightly, see docs/c-api.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 CBINDGEN_VERSION=0.29.4
 RT_CALLS=${RT_CALLS:-100000}
+FUZZ_SECONDS=${FUZZ_SECONDS:-20}
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
 
@@ -64,4 +67,8 @@ unset ASAN_OPTIONS UBSAN_OPTIONS
 
 echo "== real-time proof: background step(), $RT_CALLS calls"
 "$WORK/rt_step" "$RT_CALLS"
+echo "== fuzz: stable driver, corpus + ${FUZZ_SECONDS} s per target"
+(cd fuzz && CARGO_TARGET_DIR=../target cargo build --release --locked --bin fuzz_stable)
+target/release/fuzz_stable config "$FUZZ_SECONDS"
+target/release/fuzz_stable api_calls "$FUZZ_SECONDS"
 echo "c-examples: all passed"

@@ -91,7 +91,9 @@ fn main() {
     let finding = |input: &[u8]| {
         let dir = root.join("artifacts").join(target);
         let _ = std::fs::create_dir_all(&dir);
-        let hash = input.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x100_0000_01b3));
+        let hash = input.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ u64::from(*b)).wrapping_mul(0x100_0000_01b3)
+        });
         let path = dir.join(format!("crash-{hash:016x}"));
         let _ = std::fs::write(&path, input);
         eprintln!("FINDING in {target}: input saved to {}", path.display());
