@@ -63,6 +63,17 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 "$WORK/paper_motion_asan" synchronous config/deterministic.toml
 "$WORK/paper_motion_asan" background "$WORK/asan_background.toml"
 "$WORK/paper_motion_cpp_asan" config/deterministic.toml
+# Negative control: a controller that is never freed must be reported (LeakSanitizer sees the
+# library's allocations), or the clean runs above prove nothing.
+printf '#include "nmpc_decomp.h"\nstatic void make(void) { NmpcController *c = 0; nmpc_controller_new(0, &c); }\nint main(void) { make(); make(); return 0; }\n' > "$WORK/leak.c"
+# shellcheck disable=SC2086
+gcc -std=c11 $SAN $CFLAGS_NMPC "$WORK/leak.c" $LIBS_NMPC -o "$WORK/leak"
+if "$WORK/leak" > "$WORK/leak.log" 2>&1; then
+  echo "FAILED: LeakSanitizer did not report a leaked controller" >&2
+  exit 1
+fi
+grep -q "LeakSanitizer: detected memory leaks" "$WORK/leak.log"
+echo "negative control: a leaked controller is reported by LeakSanitizer"
 unset ASAN_OPTIONS UBSAN_OPTIONS
 
 echo "== real-time proof: background step(), $RT_CALLS calls"
