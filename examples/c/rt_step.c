@@ -15,7 +15,10 @@
  */
 #define _GNU_SOURCE
 #include <math.h>
+#include <pthread.h>
+#include <sched.h>
 #include <stdint.h>
+#include <sys/mman.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -103,6 +106,15 @@ int main(int argc, char **argv) {
   nmpc_ik(ctl, start, solutions, &n);
   memcpy(q, solutions, sizeof q);
   nmpc_controller_cycle(ctl, &h);
+
+  /* As a PLC runs its cycle: locked memory and a real-time priority for the calling thread (best
+   * effort: needs CAP_SYS_NICE / root). Set after nmpc_controller_new, so the solver thread keeps
+   * the normal policy. */
+  const int locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+  struct sched_param prio = {.sched_priority = 80};
+  const int fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &prio) == 0;
+  printf("calling thread: SCHED_FIFO 80 %s, mlockall %s\n", fifo ? "on" : "unavailable",
+         locked ? "on" : "unavailable");
 
   /* The interposer must see the library's allocations, or a zero below proves nothing. */
   counting = 1;
