@@ -329,7 +329,7 @@ impl NmpcController {
     }
 
     /// One cycle. A non-finite measurement is ignored (the command stream continues as if it
-    /// had matched the command), and reported in [`Stepped::measurement_ignored`].
+    /// had matched the command), and reported in `Stepped::measurement_ignored`.
     ///
     /// # Errors
     /// NMPC_ERR_NOT_RESET; as [`Controller::step`] for a non-finite or decreasing `t` (nothing
