@@ -91,7 +91,7 @@ fn expect(what: &str, s: NmpcStatus, allowed: &[NmpcStatus], ctl: &Ctl) {
 }
 
 fn pose(b: &mut Bytes<'_>) -> [f64; 16] {
-    if b.u8() % 4 == 0 {
+    if b.u8().is_multiple_of(4) {
         return std::array::from_fn(|_| b.value(-2.0, 2.0));
     }
     let p = [b.value(0.1, 0.9), b.value(-0.7, 0.7), b.value(-0.8, 0.3)];
@@ -110,7 +110,7 @@ fn pose(b: &mut Bytes<'_>) -> [f64; 16] {
 /// the call's contract, and the emitted command stream against the limits.
 pub fn api_calls(data: &[u8]) {
     let mut b = Bytes::new(data);
-    let background = b.u8() % 4 == 0;
+    let background = b.u8().is_multiple_of(4);
     let mut ctl = Ctl::new(if background { "mode = \"background\"\n" } else { "" }).unwrap();
     let limits = Robot::staubli_tx2_90().limits().clone();
     let h = 0.004;
@@ -122,12 +122,16 @@ pub fn api_calls(data: &[u8]) {
         ops += 1;
         match b.u8() % 12 {
             0 => {
-                let q: [f64; 6] = if b.u8() % 4 == 0 {
+                let q: [f64; 6] = if b.u8().is_multiple_of(4) {
                     std::array::from_fn(|_| b.value(-4.0, 4.0))
                 } else {
                     std::array::from_fn(|j| q_start[j] + b.within(-0.2, 0.2))
                 };
-                let t_reset = if b.u8() % 8 == 0 { b.value(-10.0, 10.0) } else { t };
+                let t_reset = if b.u8().is_multiple_of(8) {
+                    b.value(-10.0, 10.0)
+                } else {
+                    t
+                };
                 let s = ctl.reset(t_reset, &q);
                 expect("reset", s, &[NMPC_OK, NMPC_ERR_INVALID_INPUT], &ctl);
                 if s == NMPC_OK {
@@ -196,7 +200,7 @@ pub fn api_calls(data: &[u8]) {
                     0 => std::array::from_fn(|_| b.value(-4.0, 4.0)),
                     _ => stream.last().copied().unwrap_or(q0),
                 };
-                if background && b.u8() % 4 != 0 {
+                if background && !b.u8().is_multiple_of(4) {
                     ctl.wait_lead(1.0);
                 }
                 let before = ctl.command();
