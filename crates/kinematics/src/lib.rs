@@ -54,4 +54,4 @@ pub use opw::OpwParameters;
 pub use pose::{pose_from_matrix, pose_from_parts};
 pub use quaternion::{orientation_error, quaternion_from_rotation, same_hemisphere, skew};
 pub use robot::{ARM_JOINTS, JOINTS, JointLimits, Robot, WRIST_JOINTS, join, split};
-pub use robot_file::RobotSpec;
+pub use robot_file::{MAX_FILE_BYTES, RobotSpec, read_text_file};

@@ -266,7 +266,7 @@ impl RobotSpec {
                     return Err(invalid("opw.file", "give either a file or inline parameters, not both"));
                 }
                 let path = dir.join(file);
-                let text = std::fs::read_to_string(&path)
+                let text = read_text_file(&path)
                     .map_err(|e| invalid("opw.file", format!("cannot read {}: {e}", path.display())))?;
                 OpwParameters::from_ros_yaml(&text)?
             }
@@ -305,10 +305,32 @@ impl Robot {
     /// [`Error::Parse`] when the file cannot be read, else as [`Robot::from_toml`].
     pub fn from_toml_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text =
-            std::fs::read_to_string(path).map_err(|e| Error::Parse(format!("cannot read {}: {e}", path.display())))?;
+        let text = read_text_file(path).map_err(|e| Error::Parse(format!("cannot read {}: {e}", path.display())))?;
         RobotSpec::parse(&text)?.build(path.parent().unwrap_or(Path::new(".")))
     }
+}
+
+/// Longest configuration or robot file read, bytes: a path that names a device (`/dev/zero`) or a
+/// huge file must fail, not read without bound.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// Reads a text file of at most [`MAX_FILE_BYTES`].
+///
+/// # Errors
+/// The I/O error, or `InvalidData` for a longer file or one that is not UTF-8.
+pub fn read_text_file(path: impl AsRef<Path>) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(path)?
+        .take(MAX_FILE_BYTES + 1)
+        .read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("longer than {MAX_FILE_BYTES} bytes"),
+        ));
+    }
+    Ok(text)
 }
 
 #[cfg(test)]
@@ -398,5 +420,11 @@ mod tests {
                 .angle_to(&Robot::staubli_tx2_90().forward(&Vector6::zeros()).rotation)
                 < 1e-12
         );
+    }
+
+    #[test]
+    fn unbounded_files_are_refused() {
+        let e = Robot::from_toml_file("/dev/zero").unwrap_err().to_string();
+        assert!(e.contains("longer than"), "{e}");
     }
 }

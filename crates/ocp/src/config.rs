@@ -121,8 +121,8 @@ impl Config {
     /// [`Error::Config`] when the file cannot be read, else as [`Config::from_toml`].
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text =
-            std::fs::read_to_string(path).map_err(|e| Error::Config(format!("cannot read {}: {e}", path.display())))?;
+        let text = nmpc_kinematics::read_text_file(path)
+            .map_err(|e| Error::Config(format!("cannot read {}: {e}", path.display())))?;
         Self::from_toml(&text, path.parent().unwrap_or(Path::new("."))).map_err(|e| match e {
             Error::Config(message) => Error::Config(format!("{}: {message}", path.display())),
             other => other,
@@ -255,6 +255,7 @@ mod tests {
             ("[robot]\nfile = \"missing.toml\"", "missing.toml"),
             ("[robot]\nfile = \"x.toml\"\nname = \"y\"", "name"),
             ("[planner]\nsample_period = 0.0", "sample_period"),
+            ("[robot]\nfile = \"/dev/zero\"", "longer than"),
             ("[ocp.weights]\nmu_p = -1.0", "ocp.weights.mu_p"),
         ];
         for (text, field) in cases {
