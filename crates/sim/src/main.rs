@@ -1,0 +1,2 @@
+//! `nmpc-eval`: runs scenarios (placeholder).
+fn main() {}
