@@ -13,7 +13,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut c = Controller::new(robot.clone(), s.config.controller.clone(), &s.start)?;
     c.set_goal(&s.goal.pose, s.goal.t_start, s.goal.duration)?;
     let reach = robot.wrist_reach();
-    println!("wrist reach (widening) {reach:.3} m; motion ends at {:.3} s", c.reference().end_time());
+    println!(
+        "wrist reach (widening) {reach:.3} m; motion ends at {:.3} s",
+        c.reference().end_time()
+    );
     println!("    t   tool x   tool y   tool z  wrist x  wrist y  wrist z");
     let steps = (s.end_time / 0.05).round() as usize;
     for i in 0..=steps {
@@ -56,7 +59,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for (i, a) in s.obstacles.iter().enumerate() {
                 for b in &s.obstacles[i + 1..] {
                     let d = (a.center_at(t) - b.center_at(t)).xy().norm();
-                    gaps.push(format!("{}-{} {:+.0}", a.name, b.name, (d - cross(a, t, z) - cross(b, t, z)) * 1e3));
+                    gaps.push(format!(
+                        "{}-{} {:+.0}",
+                        a.name,
+                        b.name,
+                        (d - cross(a, t, z) - cross(b, t, z)) * 1e3
+                    ));
                 }
             }
             if !gaps.is_empty() {

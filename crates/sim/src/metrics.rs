@@ -147,9 +147,8 @@ impl Metrics {
         let in_motion = |t: f64| t >= scenario.goal.t_start - 1e-9 && t <= run.motion_end + 1e-9;
         let during: Vec<_> = trace.rows.iter().filter(|r| in_motion(r.t)).collect();
         let position_error_max = during.iter().map(|r| r.position_error.norm()).fold(0.0, f64::max);
-        let position_error_rms = (during.iter().map(|r| r.position_error.norm_squared()).sum::<f64>()
-            / during.len().max(1) as f64)
-            .sqrt();
+        let position_error_rms =
+            (during.iter().map(|r| r.position_error.norm_squared()).sum::<f64>() / during.len().max(1) as f64).sqrt();
         let orientation_error_max = during.iter().map(|r| r.orientation_error.norm()).fold(0.0, f64::max);
         let last = trace.rows.last();
 
@@ -179,7 +178,12 @@ impl Metrics {
             let beyond = (z_min - r.wrist.z).max(r.wrist.z - z_max);
             Violations::record(&mut band, beyond, GEOMETRY_TOLERANCE, beyond);
             Violations::record(&mut spheres, -r.wrist_clearance, GEOMETRY_TOLERANCE, -r.wrist_clearance);
-            Violations::record(&mut collisions, -r.tool_clearance, GEOMETRY_TOLERANCE, -r.tool_clearance);
+            Violations::record(
+                &mut collisions,
+                -r.tool_clearance,
+                GEOMETRY_TOLERANCE,
+                -r.tool_clearance,
+            );
             let outside = (0..6)
                 .map(|j| (limits.position_min[j] - s.q[j]).max(s.q[j] - limits.position_max[j]))
                 .fold(f64::NEG_INFINITY, f64::max);
@@ -251,7 +255,11 @@ impl Metrics {
         let mut out = Vec::new();
         let mut check = |v: &Violations, what: &str, unit: &str, scale: f64| {
             if v.count > 0 {
-                out.push(format!("{what}: {} cycles, worst {:.3} {unit}", v.count, v.worst * scale));
+                out.push(format!(
+                    "{what}: {} cycles, worst {:.3} {unit}",
+                    v.count,
+                    v.worst * scale
+                ));
             }
         };
         check(&self.collisions, "tool tip inside a sphere (collision)", "mm", 1e3);

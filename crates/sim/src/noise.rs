@@ -58,7 +58,10 @@ mod tests {
     #[test]
     fn same_seed_same_noise_other_seed_other_noise() {
         let q = Vector6::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.6);
-        let settings = NoiseSettings { std_dev: 1e-3, seed: 42 };
+        let settings = NoiseSettings {
+            std_dev: 1e-3,
+            seed: 42,
+        };
         let (mut a, mut b) = (MeasurementNoise::new(settings), MeasurementNoise::new(settings));
         let mut c = MeasurementNoise::new(NoiseSettings { seed: 43, ..settings });
         for _ in 0..10 {
@@ -79,7 +82,10 @@ mod tests {
     #[test]
     fn noise_has_the_requested_mean_and_standard_deviation() {
         let sigma = 2e-3;
-        let mut n = MeasurementNoise::new(NoiseSettings { std_dev: sigma, seed: 7 });
+        let mut n = MeasurementNoise::new(NoiseSettings {
+            std_dev: sigma,
+            seed: 7,
+        });
         let samples = 20_000;
         let (mut sum, mut sum2) = (0.0, 0.0);
         for _ in 0..samples {

@@ -1,1 +1,263 @@
-//! Report (placeholder).
+//! The outputs of an evaluation in one folder: per scenario a CSV time series and its figures,
+//! the figures over all scenarios, the metrics as CSV and Markdown, and a one-page HTML report
+//! (`index.html`) that shows every figure with the metrics table.
+
+use crate::Evaluation;
+use crate::error::{Error, Result};
+use crate::metrics::{Clearance, Metrics, Violations};
+use crate::plots;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The columns of the metrics table: header and the cell of one evaluation.
+type Column = (&'static str, fn(&Evaluation) -> String);
+
+fn mm(v: f64) -> String {
+    format!("{:.3}", v * 1e3)
+}
+
+fn clearance(c: &Option<Clearance>) -> String {
+    c.as_ref().map_or("–".into(), |c| {
+        format!("{:.1} ({}, {:.2} s)", c.value * 1e3, c.obstacle, c.t)
+    })
+}
+
+fn violations(v: &Violations, scale: f64) -> String {
+    if v.count == 0 {
+        "0".into()
+    } else {
+        format!("{} ({:.3})", v.count, v.worst * scale)
+    }
+}
+
+fn verdict(m: &Metrics) -> String {
+    if m.passed() { "pass".into() } else { "FAIL".into() }
+}
+
+const COLUMNS: [Column; 14] = [
+    ("scenario", |e| e.scenario.name.clone()),
+    ("verdict", |e| verdict(&e.metrics)),
+    ("pos. error max / RMS (mm)", |e| {
+        format!(
+            "{} / {}",
+            mm(e.metrics.position_error_max),
+            mm(e.metrics.position_error_rms)
+        )
+    }),
+    ("pos. error final (mm)", |e| mm(e.metrics.position_error_final)),
+    ("orient. error max / final", |e| {
+        format!(
+            "{:.2e} / {:.2e}",
+            e.metrics.orientation_error_max, e.metrics.orientation_error_final
+        )
+    }),
+    ("min clearance wrist, widened (mm)", |e| {
+        clearance(&e.metrics.wrist_clearance)
+    }),
+    ("min clearance tool tip (mm)", |e| clearance(&e.metrics.tool_clearance)),
+    ("joint limits: pos. (rad) / rates (x limit)", |e| {
+        format!(
+            "{} / {}",
+            violations(&e.metrics.joint_positions, 1.0),
+            violations(&e.metrics.joint_rates, 1.0)
+        )
+    }),
+    ("band (mm)", |e| violations(&e.metrics.band, 1e3)),
+    ("spheres / collisions (mm)", |e| {
+        format!(
+            "{} / {}",
+            violations(&e.metrics.spheres, 1e3),
+            violations(&e.metrics.collisions, 1e3)
+        )
+    }),
+    ("v / a / j use", |e| {
+        let u = e.metrics.limit_use;
+        format!("{:.2} / {:.2} / {:.2}", u.velocity, u.acceleration, u.jerk)
+    }),
+    ("arrival (s)", |e| {
+        e.metrics
+            .arrival_time
+            .map_or("not reached".into(), |t| format!("{t:.3}"))
+    }),
+    ("solves (failed)", |e| {
+        format!("{} ({})", e.metrics.solves.count, e.metrics.solves.failed)
+    }),
+    ("solve ms: mean ± σ, p99, max; misses", |e| {
+        let s = e.metrics.solves;
+        format!(
+            "{:.2} ± {:.2}, {:.2}, {:.2}; {} > {:.0} ms",
+            s.mean * 1e3,
+            s.std_dev * 1e3,
+            s.p99 * 1e3,
+            s.max * 1e3,
+            s.misses,
+            s.deadline * 1e3
+        )
+    }),
+];
+
+/// The metrics table in Markdown.
+pub fn markdown_table(evaluations: &[Evaluation]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "| {} |", COLUMNS.map(|c| c.0).join(" | "));
+    let _ = writeln!(out, "|{}", "---|".repeat(COLUMNS.len()));
+    for e in evaluations {
+        let _ = writeln!(out, "| {} |", COLUMNS.map(|c| c.1(e)).join(" | "));
+    }
+    out
+}
+
+/// The summary table for a terminal: one block per scenario, one metric per line.
+pub fn text_summary(evaluations: &[Evaluation]) -> String {
+    let mut out = String::new();
+    let width = COLUMNS.iter().map(|c| c.0.chars().count()).max().unwrap_or(0);
+    for e in evaluations {
+        for (name, cell) in COLUMNS {
+            let _ = writeln!(out, "  {name:<width$}  {}", cell(e));
+        }
+        for f in e.metrics.failures() {
+            let _ = writeln!(out, "  {:<width$}  {f}", "failure");
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn write_file(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).map_err(|e| Error::Write {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// Writes every output of `evaluations` into `dir` (created if needed); returns the path of the
+/// HTML report. `command` is the command line that produced them, printed in the report.
+///
+/// # Errors
+/// [`Error::Write`].
+pub fn write(dir: &Path, evaluations: &[Evaluation], command: &str) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::Write {
+        path: dir.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let file_name = |p: &PathBuf| {
+        p.file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+    };
+    let mut sections = String::new();
+    for e in evaluations {
+        let name = &e.scenario.name;
+        let csv = dir.join(format!("{name}.csv"));
+        e.trace.write_csv(&csv)?;
+        let figures = [
+            plots::errors(dir, e)?,
+            plots::positions(dir, e)?,
+            plots::scenario_xy(dir, e)?,
+        ];
+        let failures = e.metrics.failures();
+        let _ = writeln!(
+            sections,
+            "<section><h2 id=\"{name}\">{}</h2>\n<p>{}</p>\n<p>Source: <code>{}</code>. Time series: \
+             <a href=\"{}\">{}</a>. Verdict: <b>{}</b>{}</p>",
+            escape(&e.scenario.title),
+            escape(&e.scenario.description),
+            escape(&e.scenario.source),
+            file_name(&csv),
+            file_name(&csv),
+            verdict(&e.metrics),
+            if failures.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", escape(&failures.join("; ")))
+            }
+        );
+        for f in &figures {
+            let _ = writeln!(
+                sections,
+                "<a href=\"{0}\"><img src=\"{0}\" alt=\"{0}\"></a>",
+                file_name(&f[0])
+            );
+        }
+        sections.push_str("</section>\n");
+    }
+    let overview = [
+        plots::paths_xy(dir, evaluations)?,
+        plots::solve_times(dir, evaluations)?,
+    ];
+    let markdown = markdown_table(evaluations);
+    write_file(&dir.join("metrics.md"), &markdown)?;
+    let mut csv = String::new();
+    let _ = writeln!(csv, "{}", COLUMNS.map(|c| format!("\"{}\"", c.0)).join(","));
+    for e in evaluations {
+        let _ = writeln!(csv, "{}", COLUMNS.map(|c| format!("\"{}\"", c.1(e))).join(","));
+    }
+    write_file(&dir.join("metrics.csv"), &csv)?;
+
+    let mut table = String::from("<table>\n<tr>");
+    for (name, _) in COLUMNS {
+        let _ = write!(table, "<th>{}</th>", escape(name));
+    }
+    table.push_str("</tr>\n");
+    for e in evaluations {
+        let class = if e.metrics.passed() { "pass" } else { "fail" };
+        let _ = write!(table, "<tr class=\"{class}\">");
+        for (i, (_, cell)) in COLUMNS.iter().enumerate() {
+            let text = escape(&cell(e));
+            if i == 0 {
+                let _ = write!(table, "<td><a href=\"#{0}\">{0}</a></td>", text);
+            } else {
+                let _ = write!(table, "<td>{text}</td>");
+            }
+        }
+        table.push_str("</tr>\n");
+    }
+    table.push_str("</table>\n");
+    let mut overview_html = String::new();
+    for f in &overview {
+        let _ = writeln!(
+            overview_html,
+            "<a href=\"{0}\"><img src=\"{0}\" alt=\"{0}\"></a>",
+            file_name(&f[0])
+        );
+    }
+    let passed = evaluations.iter().filter(|e| e.metrics.passed()).count();
+    let html = format!(
+        r#"<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>nmpc-decomp: evaluation</title>
+<style>
+body {{ font-family: sans-serif; margin: 1.5em auto; max-width: 1400px; color: #222; }}
+table {{ border-collapse: collapse; font-size: 0.85em; }}
+th, td {{ border: 1px solid #bbb; padding: 0.25em 0.5em; text-align: left; vertical-align: top; }}
+th {{ background: #eee; }}
+tr.fail td:nth-child(2) {{ color: #b00; font-weight: bold; }}
+tr.pass td:nth-child(2) {{ color: #070; }}
+img {{ max-width: 49%; border: 1px solid #ddd; margin: 0.2em; }}
+code {{ background: #f4f4f4; }}
+</style></head><body>
+<h1>Decomposed NMPC: the paper's evaluation (Sections 4.2–4.4)</h1>
+<p>{passed} of {total} scenarios pass. Produced by <code>{command}</code>.
+Clearances: wrist point to the widened sphere (radius + d_f + sqrt(a_e² + d_e²)), and tool tip to
+the physical sphere; negative is inside. Violation cells: cycles (worst). Solve times are wall
+times on this machine; the simulation itself does not depend on them (no solver deadline).</p>
+{table}
+<p>Metrics as <a href="metrics.csv">CSV</a> and <a href="metrics.md">Markdown</a>.</p>
+<h2>All scenarios</h2>
+{overview_html}
+{sections}
+</body></html>
+"#,
+        total = evaluations.len(),
+        command = escape(command),
+    );
+    let index = dir.join("index.html");
+    write_file(&index, &html)?;
+    Ok(index)
+}

@@ -398,7 +398,10 @@ impl Scenario {
         {
             return Err(invalid(
                 "name",
-                format!("{:?} must be non-empty ASCII letters, digits, '.', '_' or '-'", file.name),
+                format!(
+                    "{:?} must be non-empty ASCII letters, digits, '.', '_' or '-'",
+                    file.name
+                ),
             ));
         }
         let finite = |field: &str, values: &[f64]| {
@@ -460,7 +463,10 @@ impl Scenario {
             orientation_tolerance: g.orientation_tolerance,
         };
         if !(goal.t_start.is_finite() && goal.t_start >= 0.0) {
-            return Err(invalid("goal.t_start", format!("{} s must be non-negative", goal.t_start)));
+            return Err(invalid(
+                "goal.t_start",
+                format!("{} s must be non-negative", goal.t_start),
+            ));
         }
         if let Some(d) = goal.duration {
             positive("goal.duration", d)?;
@@ -650,7 +656,10 @@ mod tests {
     fn errors_name_the_field() {
         let cases = [
             ("name = \"x\"\n", "start"),
-            ("name = \"bad name\"\n[start]\njoints = [0,0,0,0,0,0]\n[goal]\nposition = [0.78,0.39,-0.4]\nrotation = [[-1,0,0],[0,1,0],[0,0,-1]]\nt_start = 0.5", "name"),
+            (
+                "name = \"bad name\"\n[start]\njoints = [0,0,0,0,0,0]\n[goal]\nposition = [0.78,0.39,-0.4]\nrotation = [[-1,0,0],[0,1,0],[0,0,-1]]\nt_start = 0.5",
+                "name",
+            ),
         ];
         for (text, field) in cases {
             let message = parse(text).unwrap_err().to_string();
@@ -658,7 +667,10 @@ mod tests {
         }
         let with = |extra: &str| format!("{MINIMAL}\n{extra}");
         let cases = [
-            ("[[obstacles]]\ncenter = [0, 0, 0]\nradius = \"big\"", "obstacles[0].radius"),
+            (
+                "[[obstacles]]\ncenter = [0, 0, 0]\nradius = \"big\"",
+                "obstacles[0].radius",
+            ),
             ("[[obstacles]]\ncenter = [0, 0]\nradius = 0.1", "obstacles[0].center"),
             (
                 "[[obstacles]]\ncenter = [0, 0, 0]\nradius = 0.1\n[[obstacles]]\ncenter = [0, 0, 0]\nradius = -0.1",
@@ -673,19 +685,26 @@ mod tests {
             ("[ocp]\nintervalls = 3", "intervalls"),
             ("[controller]\ncycle = -1.0", "controller.cycle"),
             ("end_time = 0.2", "end_time"),
-            ("config = \"other.toml\"\n[ocp]\ndt = 0.01", "ocp"),
         ];
         for (extra, field) in cases {
             let message = parse(&with(extra)).unwrap_err().to_string();
             assert!(message.contains(field), "{extra:?}: {message:?} does not name {field}");
         }
+        // Keys before the first table header are top-level.
+        let message = parse(&format!("config = \"other.toml\"\n{MINIMAL}\n[ocp]\ndt = 0.01"))
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("`ocp`") && message.contains("config"), "{message}");
         let message = parse(&MINIMAL.replace("t_start = 0.5", "t_start = \"soon\""))
             .unwrap_err()
             .to_string();
         assert!(message.contains("goal.t_start"), "{message}");
-        let message = parse(&MINIMAL.replace("[[-1, 0, 0], [0, 1, 0], [0, 0, -1]]\n        [goal]", "[[2, 0, 0], [0, 1, 0], [0, 0, -1]]\n        [goal]"))
-            .unwrap_err()
-            .to_string();
+        let message = parse(&MINIMAL.replace(
+            "[[-1, 0, 0], [0, 1, 0], [0, 0, -1]]\n        [goal]",
+            "[[2, 0, 0], [0, 1, 0], [0, 0, -1]]\n        [goal]",
+        ))
+        .unwrap_err()
+        .to_string();
         assert!(message.contains("start.rotation"), "{message}");
     }
 }

@@ -170,10 +170,13 @@ impl Trace {
             push(r.orientation_error.norm());
             push(r.wrist_clearance);
             push(r.tool_clearance);
-            push(f64::from(u8::from(s.info.solved)));
-            push(s.info.solve_seconds * 1e3);
-            push(f64::from(s.info.iterations));
-            line.push_str(&format!(",{}", s.info.flags));
+            line.push_str(&format!(
+                ",{},{:.4},{},{}",
+                u8::from(s.info.solved),
+                s.info.solve_seconds * 1e3,
+                s.info.iterations,
+                s.info.flags
+            ));
             writeln!(w, "{line}").map_err(write_error)?;
         }
         w.flush().map_err(write_error)
