@@ -487,7 +487,7 @@ fn draw_solve_times<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, evaluatio
             .map(|s| s.info.solve_seconds * 1e3)
             .collect()
     };
-    let max = evaluations.iter().flat_map(|e| times(e)).fold(1.0_f64, f64::max).ceil();
+    let max = evaluations.iter().flat_map(&times).fold(1.0_f64, f64::max).ceil();
     let bins = 40usize;
     let width = max / bins as f64;
     let panels = root.split_evenly((evaluations.len().max(1), 1));
