@@ -255,11 +255,12 @@ fn draw_positions<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, e: &Evaluat
         .label("pz (wrist)")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], g.stroke_width(2)));
     chart.draw_series(DashedLineSeries::new(wrist_ref, 8, 5, g.stroke_width(1)))?;
-    for b in band {
-        chart
-            .draw_series(LineSeries::new([(0.0, b), (t_end, b)], BLACK.stroke_width(1)))?
-            .label("band (10g)")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+    for (i, b) in band.into_iter().enumerate() {
+        let line = chart.draw_series(LineSeries::new([(0.0, b), (t_end, b)], BLACK.stroke_width(1)))?;
+        if i == 0 {
+            line.label("band (10g)")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        }
     }
     chart
         .configure_series_labels()

@@ -169,13 +169,13 @@ fn tracking_4_2_meets_the_requirements() {
 }
 
 #[test]
-#[ignore = "controller: wrist leaves the lower bound by 211 mm, solves fail from 1.8 s (445 of 488), goal missed by 837 mm"]
+#[ignore = "controller: solves fail from 1.72 s (445 of 488 not adopted), STOPPING from 1.78 s carries the wrist 211 mm below the band; goal missed by 837 mm at 3.5 s"]
 fn fixed_obstacles_4_3a_meet_the_requirements() {
     assert_requirements("4.3a-fixed-obstacles-lower-bound");
 }
 
 #[test]
-#[ignore = "controller: tool xy leaves the reference by far more than 50 mm (ends at (0.10, 0.79) m); wrist rises 219 mm"]
+#[ignore = "controller: the wrist rises 219 mm, but the tool leaves the reference xy path by 803 mm (limit 50 mm) and the goal is missed"]
 fn fixed_obstacles_4_3a_rise_above_the_spheres() {
     let e = evaluate("4.3a-fixed-obstacles-lower-bound");
     // Upward swerve: the wrist rises above the reference's highest point by more than the
@@ -202,7 +202,7 @@ fn fixed_obstacles_4_3a_rise_above_the_spheres() {
 }
 
 #[test]
-#[ignore = "controller: wrist above the band by 25 mm, solves fail from 1.2 s (605 of 632), arm stops, goal missed by 1019 mm"]
+#[ignore = "controller: solves fail from 1.08 s (605 of 632 not adopted), STOPPING from 1.14 s carries the wrist 25 mm above the band; goal missed by 1019 mm"]
 fn fixed_obstacles_4_3b_stay_inside_the_band() {
     let e = evaluate("4.3b-fixed-obstacles-band");
     let (lo, hi) = e.scenario.height_band;
@@ -220,13 +220,13 @@ fn fixed_obstacles_4_3b_stay_inside_the_band() {
 }
 
 #[test]
-#[ignore = "controller: wrist leaves the band by 106 mm, solves fail (625 of 650), goal missed by 1058 mm"]
+#[ignore = "controller: solves fail from 1.00 s (625 of 650 not adopted), STOPPING from 1.06 s carries the wrist 106 mm out of the band; goal missed by 1058 mm"]
 fn moving_obstacles_4_4a_meet_the_requirements() {
     assert_requirements("4.4a-moving-obstacles");
 }
 
 #[test]
-#[ignore = "controller: wrist above the band by 25 mm, solves fail from 1.2 s (605 of 632), goal missed by 1019 mm"]
+#[ignore = "controller: as 4.3 (b), the arm stops at 1.14 s before IV matters: wrist 25 mm above the band, goal missed by 1019 mm"]
 fn moving_central_obstacle_4_4b_meets_the_requirements() {
     assert_requirements("4.4b-moving-central-obstacle");
 }
