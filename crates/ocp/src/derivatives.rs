@@ -70,7 +70,7 @@ pub(crate) enum Sink<'a> {
 
 impl Sink<'_> {
     #[inline]
-    fn add(&mut self, row: usize, col: usize, v: f64) {
+    pub(crate) fn add(&mut self, row: usize, col: usize, v: f64) {
         match self {
             Sink::Record(list) => list.push((row, col)),
             Sink::Values { slots, values, next } => {
@@ -81,7 +81,7 @@ impl Sink<'_> {
     }
     /// A Hessian entry, stored in the lower triangle.
     #[inline]
-    fn add_sym(&mut self, a: usize, b: usize, v: f64) {
+    pub(crate) fn add_sym(&mut self, a: usize, b: usize, v: f64) {
         self.add(a.max(b), a.min(b), v);
     }
 }
@@ -431,10 +431,15 @@ impl Problem {
     /// none`): it would shrink the whole objective by the largest gradient, which is the exact
     /// penalty's (1e9 unscaled), and the tracking terms would drown under the barrier term.
     pub fn cost_scale(&self) -> f64 {
-        let w = self.settings.weights;
-        let reference = if w.mu_p > 0.0 { w.mu_p } else { w.mu_u.max(1.0) };
-        100.0 / (2.0 * self.settings.dt * reference * 0.01)
+        cost_scale(&self.settings)
     }
+}
+
+/// [`Problem::cost_scale`] of any OCP built from `settings`.
+pub(crate) fn cost_scale(settings: &crate::settings::OcpSettings) -> f64 {
+    let w = settings.weights;
+    let reference = if w.mu_p > 0.0 { w.mu_p } else { w.mu_u.max(1.0) };
+    100.0 / (2.0 * settings.dt * reference * 0.01)
 }
 
 impl Nlp for Problem {

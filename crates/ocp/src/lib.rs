@@ -15,6 +15,7 @@
 pub mod config;
 pub mod derivatives;
 pub mod envelope;
+pub mod full;
 pub mod error;
 pub mod ipopt;
 pub mod nmpc;

@@ -47,7 +47,7 @@ use crate::error::{Error, Result};
 use crate::ipopt::{INFINITY, Point};
 use crate::settings::{Formulation, OcpSettings};
 use nalgebra::Vector3;
-use nmpc_kinematics::{ARM_JOINTS, Robot, WristPointDerivatives};
+use nmpc_kinematics::{ARM_JOINTS, JointLimits, Robot, WristPointDerivatives};
 
 const M: usize = ARM_JOINTS;
 
@@ -93,9 +93,12 @@ impl Sphere {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Layout {
     pub k: usize,
+    /// Joints the OCP moves: inputs per interval and rows per acceleration and jerk block (3 for
+    /// the decomposed OCP, 6 for the full system of [`crate::full`]).
+    pub m: usize,
     /// State size: 6 for (10d), 3 for direct.
     pub nx: usize,
-    /// Offset of `q_m` inside a state.
+    /// Offset of `q_m` inside a state (0: the direct formulation, whose state is `q_m` only).
     pub q_in_x: usize,
     /// Sphere slots per stage.
     pub spheres: usize,
@@ -111,6 +114,7 @@ impl Layout {
         };
         Self {
             k: s.intervals + s.tail_intervals,
+            m: M,
             nx,
             q_in_x,
             spheres: s.max_spheres,
@@ -119,11 +123,11 @@ impl Layout {
     }
 
     pub fn differential(&self) -> bool {
-        self.nx == 2 * M
+        self.q_in_x > 0
     }
     /// First variable of stage `κ`'s state.
     pub fn x(&self, kappa: usize) -> usize {
-        kappa * (self.nx + M)
+        kappa * (self.nx + self.m)
     }
     /// First variable of `q_m` at stage `κ`.
     pub fn q(&self, kappa: usize) -> usize {
@@ -156,21 +160,21 @@ impl Layout {
         kappa * self.nx
     }
     pub fn row_acceleration(&self, kappa: usize) -> usize {
-        self.k * self.nx + kappa * M
+        self.k * self.nx + kappa * self.m
     }
     pub fn row_jerk(&self, kappa: usize) -> usize {
-        self.k * (self.nx + M) + kappa * M
+        self.k * (self.nx + self.m) + kappa * self.m
     }
     /// Row of sphere slot `j` at stage `κ = 1..k`.
     pub fn row_sphere(&self, kappa: usize, j: usize) -> usize {
-        self.k * (self.nx + 2 * M) + (kappa - 1) * self.spheres + j
+        self.k * (self.nx + 2 * self.m) + (kappa - 1) * self.spheres + j
     }
     /// Lower band row of stage `κ = 1..k`; the upper one follows it.
     pub fn row_band(&self, kappa: usize) -> usize {
-        self.k * (self.nx + 2 * M + self.spheres) + 2 * (kappa - 1)
+        self.k * (self.nx + 2 * self.m + self.spheres) + 2 * (kappa - 1)
     }
     pub fn constraints(&self) -> usize {
-        self.k * (self.nx + 2 * M + self.spheres) + if self.band_rows { 2 * self.k } else { 0 }
+        self.k * (self.nx + 2 * self.m + self.spheres) + if self.band_rows { 2 * self.k } else { 0 }
     }
 }
 
@@ -199,7 +203,7 @@ pub(crate) struct Grid {
 }
 
 impl Grid {
-    fn new(s: &OcpSettings) -> Self {
+    pub(crate) fn new(s: &OcpSettings) -> Self {
         let k = s.intervals + s.tail_intervals;
         let h: Vec<f64> = (0..k)
             .map(|kappa| if kappa < s.intervals { s.dt } else { s.tail_dt })
@@ -376,15 +380,7 @@ impl Problem {
         if band.0.is_nan() || band.1.is_nan() {
             return Err(Error::NotFinite { what: "height band" });
         }
-        if spheres.len() > self.layout.spheres {
-            return Err(Error::TooManyObstacles {
-                given: spheres.len(),
-                slots: self.layout.spheres,
-            });
-        }
-        for (index, s) in spheres.iter().enumerate() {
-            s.check(index)?;
-        }
+        check_spheres(spheres, self.layout.spheres)?;
         let d = &mut self.data;
         d.t0 = t0;
         d.q0 = *q0;
@@ -395,15 +391,14 @@ impl Problem {
         }
         d.band = band;
         d.first_input = None;
-        let (k, slots) = (self.layout.k, self.layout.spheres);
-        for j in 0..slots {
-            let sphere = self.data.spheres[j];
-            self.radii2[j] = sphere.map_or(0.0, |s| (s.radius + self.widening).powi(2));
-            for kappa in 0..=k {
-                self.centers[kappa * slots + j] =
-                    sphere.map_or(Vector3::zeros(), |s| s.center_at(t0 + self.grid.tau[kappa]));
-            }
-        }
+        predict_spheres(
+            &self.data.spheres,
+            self.widening,
+            &self.grid,
+            t0,
+            &mut self.centers,
+            &mut self.radii2,
+        );
         self.cache.invalidate();
         Ok(())
     }
@@ -429,100 +424,31 @@ impl Problem {
     /// Variable and constraint bounds of the current instance.
     pub(crate) fn fill_bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
         let l = &self.layout;
-        let lim = self.robot.limits();
         let d = &self.data;
-        let p0 = self.robot.wrist_point(&d.q0);
-        // The elbow stays in the branch it starts in (a margin away from the stretched or
-        // folded arm, where J_trans is singular): a detour must not flip it, which would leave the
-        // wrist joints a different, possibly unreachable, orientation to make up.
-        // The bound never asks for more than the joint can brake: where it is moving towards it
-        // faster than that, the bound gives way to the braking distance (x 1.25), or the OCP
-        // would be infeasible (measured after a detour: q3 at full speed 0.65 rad before it).
-        let elbow = {
-            let (lo, hi) = self.robot.elbow_interval(d.q0[2]);
-            let margin = self.settings.elbow_margin;
-            let v = d.first_input.unwrap_or(d.u_prev[0])[2];
-            let (a, j) = (lim.acceleration[2], lim.jerk[2]);
-            let braking = 1.25 * (v * v / (2.0 * a) + v.abs() * a / (2.0 * j));
-            let (reach_lo, reach_hi) = if v < 0.0 {
-                (d.q0[2] - braking, d.q0[2])
-            } else {
-                (d.q0[2], d.q0[2] + braking)
-            };
-            ((lo + margin).min(reach_lo), (hi - margin).max(reach_hi))
+        let elbow = elbow_interval(
+            &self.robot,
+            self.settings.elbow_margin,
+            d.q0[2],
+            d.first_input.unwrap_or(d.u_prev[0])[2],
+        );
+        let bounds = Bounds {
+            q0: d.q0.as_slice(),
+            first_input: d.first_input.as_ref().map(|u| u.as_slice()),
+            elbow,
+            band: d.band,
         };
-        x_l.fill(-INFINITY);
-        x_u.fill(INFINITY);
-        for kappa in 0..=l.k {
+        bounds.fill(
+            l,
+            &self.grid,
+            self.robot.limits(),
+            |j| d.spheres[j].is_some(),
+            [x_l, x_u, g_l, g_u],
+        );
+        if l.differential() {
+            let p0 = self.robot.wrist_point(&d.q0);
             for i in 0..M {
-                let (lo, hi) = if kappa == 0 {
-                    (d.q0[i], d.q0[i])
-                } else if i == 2 {
-                    (lim.position_min[i].max(elbow.0), lim.position_max[i].min(elbow.1))
-                } else {
-                    (lim.position_min[i], lim.position_max[i])
-                };
-                x_l[l.q(kappa) + i] = lo;
-                x_u[l.q(kappa) + i] = hi;
-            }
-            if l.differential() && kappa == 0 {
-                for i in 0..M {
-                    x_l[l.p(0) + i] = p0[i];
-                    x_u[l.p(0) + i] = p0[i];
-                }
-            }
-            if kappa < l.k {
-                for i in 0..M {
-                    let (lo, hi) = match (kappa, d.first_input) {
-                        (0, Some(u0)) => (u0[i], u0[i]),
-                        _ => (-lim.velocity[i], lim.velocity[i]),
-                    };
-                    x_l[l.u(kappa) + i] = lo;
-                    x_u[l.u(kappa) + i] = hi;
-                }
-            }
-            if kappa >= 1 && l.has_slacks() {
-                x_l[l.slack(kappa)] = 0.0;
-            }
-            if kappa >= 1 && l.band_rows {
-                x_l[l.band_slack(kappa)] = 0.0;
-            }
-        }
-        g_l.fill(0.0);
-        g_u.fill(0.0);
-        for kappa in 0..l.k {
-            for i in 0..M {
-                let (ra, rj) = (l.row_acceleration(kappa) + i, l.row_jerk(kappa) + i);
-                g_l[ra] = -lim.acceleration[i];
-                g_u[ra] = lim.acceleration[i];
-                g_l[rj] = -lim.jerk[i];
-                g_u[rj] = lim.jerk[i];
-            }
-        }
-        for kappa in 1..=l.k {
-            for j in 0..l.spheres {
-                let r = l.row_sphere(kappa, j);
-                g_l[r] = if d.spheres[j].is_some() { 0.0 } else { -INFINITY };
-                g_u[r] = INFINITY;
-            }
-            if l.band_rows {
-                // Barrier form, like the spheres: `z_κ - β z_{κ-1} ≥ (1 - β) z_min` and
-                // `≤ (1 - β) z_max`.
-                let r = l.row_band(kappa);
-                let beta = self.grid.beta[kappa - 1];
-                let (z_min, z_max) = d.band;
-                let lo = if z_min.is_finite() {
-                    (1.0 - beta) * z_min
-                } else {
-                    -INFINITY
-                };
-                let hi = if z_max.is_finite() {
-                    (1.0 - beta) * z_max
-                } else {
-                    INFINITY
-                };
-                (g_l[r], g_u[r]) = (lo, INFINITY);
-                (g_l[r + 1], g_u[r + 1]) = (-INFINITY, hi);
+                x_l[l.p(0) + i] = p0[i];
+                x_u[l.p(0) + i] = p0[i];
             }
         }
     }
@@ -540,17 +466,7 @@ impl Problem {
             } else {
                 self.jacobian_into(&x, &mut sink);
             }
-            let mut pattern: Vec<(usize, usize)> = recorded.clone();
-            pattern.sort_unstable();
-            pattern.dedup();
-            let slots = recorded
-                .iter()
-                .map(|rc| {
-                    pattern
-                        .binary_search(rc)
-                        .unwrap_or_else(|_| unreachable!("recorded entry is in the pattern"))
-                })
-                .collect();
+            let (pattern, slots) = pattern_of(&recorded);
             if hessian {
                 self.hessian_pattern = pattern;
                 self.hessian_slots = slots;
@@ -596,94 +512,15 @@ impl Problem {
     /// standing still.
     pub fn shift_point(&self, src: &Point, dst: &mut Point, shift: usize) {
         let (l, g) = (&self.layout, &self.grid);
-        let k = l.k;
-        let offset = shift as f64 * self.settings.dt;
-        let end = g.tau[k];
-        // The old interval `i` that contains time `t` (clamped to the old horizon) and the
-        // fraction of it before `t`.
-        let locate = |t: f64| -> (usize, f64) {
-            if t >= end - 1e-12 {
-                return (k - 1, 1.0);
-            }
-            let i = g
-                .tau
-                .partition_point(|&tau| tau <= t + 1e-12)
-                .saturating_sub(1)
-                .min(k - 1);
-            (i, ((t - g.tau[i]) / g.h[i]).clamp(0.0, 1.0))
-        };
-        let nearest = |(i, frac): (usize, f64)| if frac > 0.5 { i + 1 } else { i };
-        for (d, s, interpolate) in [
-            (&mut dst.x, &src.x, true),
-            (&mut dst.z_l, &src.z_l, false),
-            (&mut dst.z_u, &src.z_u, false),
-        ] {
-            for kappa in 0..=k {
-                let (i, frac) = locate(g.tau[kappa] + offset);
-                let to = l.x(kappa);
-                if interpolate && frac > 1e-9 && frac < 1.0 - 1e-9 {
-                    let (a, b) = (l.x(i), l.x(i + 1));
-                    for m in 0..l.nx {
-                        d[to + m] = s[a + m] * (1.0 - frac) + s[b + m] * frac;
-                    }
-                } else {
-                    let from = l.x(nearest((i, frac)));
-                    d[to..to + l.nx].copy_from_slice(&s[from..from + l.nx]);
-                }
-                if kappa < k {
-                    let (to, from) = (l.u(kappa), l.u(i));
-                    d[to..to + M].copy_from_slice(&s[from..from + M]);
-                }
-                if kappa >= 1 && l.has_slacks() {
-                    d[l.slack(kappa)] = s[l.slack(nearest((i, frac)).max(1))];
-                }
-                if kappa >= 1 && l.band_rows {
-                    d[l.band_slack(kappa)] = s[l.band_slack(nearest((i, frac)).max(1))];
-                }
-            }
-        }
         let lim = self.robot.limits();
-        for kappa in 1..=k {
-            if g.tau[kappa] + offset <= end + 1e-12 {
-                continue;
-            }
-            let q_prev = Vector3::new(
-                dst.x[l.q(kappa - 1)],
-                dst.x[l.q(kappa - 1) + 1],
-                dst.x[l.q(kappa - 1) + 2],
-            );
-            let u = Vector3::new(
-                dst.x[l.u(kappa - 1)],
-                dst.x[l.u(kappa - 1) + 1],
-                dst.x[l.u(kappa - 1) + 2],
-            );
+        shift_point_on(l, g, self.settings.dt, src, dst, shift, |x, kappa| {
+            let q_prev = Vector3::new(x[l.q(kappa - 1)], x[l.q(kappa - 1) + 1], x[l.q(kappa - 1) + 2]);
+            let u = Vector3::new(x[l.u(kappa - 1)], x[l.u(kappa - 1) + 1], x[l.u(kappa - 1) + 2]);
             let q = Vector3::from_fn(|i, _| {
                 (q_prev[i] + g.h[kappa - 1] * u[i]).clamp(lim.position_min[i], lim.position_max[i])
             });
-            self.write_guess(&mut dst.x, kappa, &q, None);
-        }
-        let (d, s) = (&mut dst.lambda, &src.lambda);
-        for kappa in 0..k {
-            let (i, _) = locate(g.tau[kappa] + offset);
-            for (row, n) in [
-                (Layout::row_dynamics as fn(&Layout, usize) -> usize, l.nx),
-                (Layout::row_acceleration, M),
-                (Layout::row_jerk, M),
-            ] {
-                let (to, from) = (row(l, kappa), row(l, i));
-                d[to..to + n].copy_from_slice(&s[from..from + n]);
-            }
-        }
-        for kappa in 1..=k {
-            let from = nearest(locate(g.tau[kappa] + offset)).max(1);
-            for j in 0..l.spheres {
-                d[l.row_sphere(kappa, j)] = s[l.row_sphere(from, j)];
-            }
-            if l.band_rows {
-                let (to, from) = (l.row_band(kappa), l.row_band(from));
-                d[to..to + 2].copy_from_slice(&s[from..from + 2]);
-            }
-        }
+            self.write_guess(x, kappa, &q, None);
+        });
     }
 
     /// Reads the predicted arm joints `q_κ` (`k + 1`) and inputs `u_κ` (`k`) out of `x`.
@@ -736,5 +573,263 @@ pub(crate) fn zero_derivatives() -> WristPointDerivatives {
         d1: [Vector3::zeros(); 3],
         d2: [[Vector3::zeros(); 3]; 3],
         d3: [[[Vector3::zeros(); 3]; 3]; 3],
+    }
+}
+
+/// The body of [`Problem::shift_point`] for any [`Layout`]: `continue_tail(x, κ)` writes the guess
+/// of a stage `κ` past the end of the old horizon from stage `κ - 1` (already written).
+pub(crate) fn shift_point_on(
+    l: &Layout,
+    g: &Grid,
+    dt: f64,
+    src: &Point,
+    dst: &mut Point,
+    shift: usize,
+    mut continue_tail: impl FnMut(&mut [f64], usize),
+) {
+    let k = l.k;
+    let offset = shift as f64 * dt;
+    let end = g.tau[k];
+    // The old interval `i` that contains time `t` (clamped to the old horizon) and the
+    // fraction of it before `t`.
+    let locate = |t: f64| -> (usize, f64) {
+        if t >= end - 1e-12 {
+            return (k - 1, 1.0);
+        }
+        let i = g
+            .tau
+            .partition_point(|&tau| tau <= t + 1e-12)
+            .saturating_sub(1)
+            .min(k - 1);
+        (i, ((t - g.tau[i]) / g.h[i]).clamp(0.0, 1.0))
+    };
+    let nearest = |(i, frac): (usize, f64)| if frac > 0.5 { i + 1 } else { i };
+    for (d, s, interpolate) in [
+        (&mut dst.x, &src.x, true),
+        (&mut dst.z_l, &src.z_l, false),
+        (&mut dst.z_u, &src.z_u, false),
+    ] {
+        for kappa in 0..=k {
+            let (i, frac) = locate(g.tau[kappa] + offset);
+            let to = l.x(kappa);
+            if interpolate && frac > 1e-9 && frac < 1.0 - 1e-9 {
+                let (a, b) = (l.x(i), l.x(i + 1));
+                for m in 0..l.nx {
+                    d[to + m] = s[a + m] * (1.0 - frac) + s[b + m] * frac;
+                }
+            } else {
+                let from = l.x(nearest((i, frac)));
+                d[to..to + l.nx].copy_from_slice(&s[from..from + l.nx]);
+            }
+            if kappa < k {
+                let (to, from) = (l.u(kappa), l.u(i));
+                d[to..to + l.m].copy_from_slice(&s[from..from + l.m]);
+            }
+            if kappa >= 1 && l.has_slacks() {
+                d[l.slack(kappa)] = s[l.slack(nearest((i, frac)).max(1))];
+            }
+            if kappa >= 1 && l.band_rows {
+                d[l.band_slack(kappa)] = s[l.band_slack(nearest((i, frac)).max(1))];
+            }
+        }
+    }
+    for kappa in 1..=k {
+        if g.tau[kappa] + offset > end + 1e-12 {
+            continue_tail(&mut dst.x, kappa);
+        }
+    }
+    let (d, s) = (&mut dst.lambda, &src.lambda);
+    for kappa in 0..k {
+        let (i, _) = locate(g.tau[kappa] + offset);
+        for (row, n) in [
+            (Layout::row_dynamics as fn(&Layout, usize) -> usize, l.nx),
+            (Layout::row_acceleration, l.m),
+            (Layout::row_jerk, l.m),
+        ] {
+            let (to, from) = (row(l, kappa), row(l, i));
+            d[to..to + n].copy_from_slice(&s[from..from + n]);
+        }
+    }
+    for kappa in 1..=k {
+        let from = nearest(locate(g.tau[kappa] + offset)).max(1);
+        for j in 0..l.spheres {
+            d[l.row_sphere(kappa, j)] = s[l.row_sphere(from, j)];
+        }
+        if l.band_rows {
+            let (to, from) = (l.row_band(kappa), l.row_band(from));
+            d[to..to + 2].copy_from_slice(&s[from..from + 2]);
+        }
+    }
+}
+
+/// The interval joint 3 (the elbow) is kept in: `margin` inside the elbow branch it starts in at
+/// `q3`, widened to the braking distance at its current speed `v3` ([`Problem::fill_bounds`]).
+pub(crate) fn elbow_interval(robot: &Robot, margin: f64, q3: f64, v: f64) -> (f64, f64) {
+    // The elbow stays in the branch it starts in (a margin away from the stretched or
+    // folded arm, where J_trans is singular): a detour must not flip it, which would leave the
+    // wrist joints a different, possibly unreachable, orientation to make up.
+    // The bound never asks for more than the joint can brake: where it is moving towards it
+    // faster than that, the bound gives way to the braking distance (x 1.25), or the OCP
+    // would be infeasible (measured after a detour: q3 at full speed 0.65 rad before it).
+    let lim = robot.limits();
+    {
+        let (lo, hi) = robot.elbow_interval(q3);
+        let (a, j) = (lim.acceleration[2], lim.jerk[2]);
+        let braking = 1.25 * (v * v / (2.0 * a) + v.abs() * a / (2.0 * j));
+        let (reach_lo, reach_hi) = if v < 0.0 {
+            (q3 - braking, q3)
+        } else {
+            (q3, q3 + braking)
+        };
+        ((lo + margin).min(reach_lo), (hi - margin).max(reach_hi))
+    }
+}
+
+/// What the variable and row bounds of one solve depend on, for any [`Layout`].
+pub(crate) struct Bounds<'a> {
+    /// Joints at stage 0 (fixed), `m` of them.
+    pub q0: &'a [f64],
+    /// `u_0` fixed, or free.
+    pub first_input: Option<&'a [f64]>,
+    /// Bounds of joint 3 (index 2) after stage 0.
+    pub elbow: (f64, f64),
+    /// Height band of the wrist point.
+    pub band: (f64, f64),
+}
+
+impl Bounds<'_> {
+    /// Fills `[x_l, x_u, g_l, g_u]`: joints, inputs, slacks, acceleration and jerk rows, sphere
+    /// rows (`occupied(j)`: slot `j` holds a sphere) and band rows. States other than the joints
+    /// are left free; the caller fixes their stage-0 values.
+    pub fn fill(
+        &self,
+        l: &Layout,
+        grid: &Grid,
+        lim: &JointLimits,
+        occupied: impl Fn(usize) -> bool,
+        bounds: [&mut [f64]; 4],
+    ) {
+        let [x_l, x_u, g_l, g_u] = bounds;
+        let (q0, elbow) = (self.q0, self.elbow);
+        x_l.fill(-INFINITY);
+        x_u.fill(INFINITY);
+        for kappa in 0..=l.k {
+            for i in 0..l.m {
+                let (lo, hi) = if kappa == 0 {
+                    (q0[i], q0[i])
+                } else if i == 2 {
+                    (lim.position_min[i].max(elbow.0), lim.position_max[i].min(elbow.1))
+                } else {
+                    (lim.position_min[i], lim.position_max[i])
+                };
+                x_l[l.q(kappa) + i] = lo;
+                x_u[l.q(kappa) + i] = hi;
+            }
+            if kappa < l.k {
+                for i in 0..l.m {
+                    let (lo, hi) = match (kappa, self.first_input) {
+                        (0, Some(u0)) => (u0[i], u0[i]),
+                        _ => (-lim.velocity[i], lim.velocity[i]),
+                    };
+                    x_l[l.u(kappa) + i] = lo;
+                    x_u[l.u(kappa) + i] = hi;
+                }
+            }
+            if kappa >= 1 && l.has_slacks() {
+                x_l[l.slack(kappa)] = 0.0;
+            }
+            if kappa >= 1 && l.band_rows {
+                x_l[l.band_slack(kappa)] = 0.0;
+            }
+        }
+        g_l.fill(0.0);
+        g_u.fill(0.0);
+        for kappa in 0..l.k {
+            for i in 0..l.m {
+                let (ra, rj) = (l.row_acceleration(kappa) + i, l.row_jerk(kappa) + i);
+                g_l[ra] = -lim.acceleration[i];
+                g_u[ra] = lim.acceleration[i];
+                g_l[rj] = -lim.jerk[i];
+                g_u[rj] = lim.jerk[i];
+            }
+        }
+        for kappa in 1..=l.k {
+            for j in 0..l.spheres {
+                let r = l.row_sphere(kappa, j);
+                g_l[r] = if occupied(j) { 0.0 } else { -INFINITY };
+                g_u[r] = INFINITY;
+            }
+            if l.band_rows {
+                // Barrier form, like the spheres: `z_κ - β z_{κ-1} ≥ (1 - β) z_min` and
+                // `≤ (1 - β) z_max`.
+                let r = l.row_band(kappa);
+                let beta = grid.beta[kappa - 1];
+                let (z_min, z_max) = self.band;
+                let lo = if z_min.is_finite() {
+                    (1.0 - beta) * z_min
+                } else {
+                    -INFINITY
+                };
+                let hi = if z_max.is_finite() {
+                    (1.0 - beta) * z_max
+                } else {
+                    INFINITY
+                };
+                (g_l[r], g_u[r]) = (lo, INFINITY);
+                (g_l[r + 1], g_u[r + 1]) = (-INFINITY, hi);
+            }
+        }
+    }
+}
+
+/// The sorted, deduplicated sparsity pattern of the `recorded` entries, and each entry's slot in it.
+pub(crate) fn pattern_of(recorded: &[(usize, usize)]) -> (Vec<(usize, usize)>, Vec<usize>) {
+    let mut pattern = recorded.to_vec();
+    pattern.sort_unstable();
+    pattern.dedup();
+    let slots = recorded
+        .iter()
+        .map(|rc| {
+            pattern
+                .binary_search(rc)
+                .unwrap_or_else(|_| unreachable!("recorded entry is in the pattern"))
+        })
+        .collect();
+    (pattern, slots)
+}
+
+/// Checks an obstacle set against the number of slots.
+///
+/// # Errors
+/// [`Error::TooManyObstacles`], [`Error::NotFinite`], [`Error::InvalidObstacle`].
+pub(crate) fn check_spheres(spheres: &[Sphere], slots: usize) -> Result<()> {
+    if spheres.len() > slots {
+        return Err(Error::TooManyObstacles {
+            given: spheres.len(),
+            slots,
+        });
+    }
+    for (index, s) in spheres.iter().enumerate() {
+        s.check(index)?;
+    }
+    Ok(())
+}
+
+/// Predicted centres of every slot at every stage (index `κ * slots + j`) and squared widened
+/// radii, for an instance that starts at `t0`.
+pub(crate) fn predict_spheres(
+    slots: &[Option<Sphere>],
+    widening: f64,
+    grid: &Grid,
+    t0: f64,
+    centers: &mut [Vector3<f64>],
+    radii2: &mut [f64],
+) {
+    let n = slots.len();
+    for (j, sphere) in slots.iter().enumerate() {
+        radii2[j] = sphere.map_or(0.0, |s| (s.radius + widening).powi(2));
+        for (kappa, tau) in grid.tau.iter().enumerate() {
+            centers[kappa * n + j] = sphere.map_or(Vector3::zeros(), |s| s.center_at(t0 + tau));
+        }
     }
 }
