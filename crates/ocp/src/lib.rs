@@ -9,14 +9,16 @@
 //! * [`orientation`]: the Jacobian-transpose controller, eqs. (11)–(13);
 //! * [`reference`](mod@reference): what the NMPC tracks (a plan, a user trajectory, or a hold);
 //! * [`nmpc`]: the receding-horizon [`Controller`] (the Rust API);
+//! * [`full`]: the full 6-DOF NMPC baselines of Table 3 and [`AnyController`], which runs any
+//!   [`ControllerMode`];
 //! * [`settings`], [`error`].
 #![deny(missing_docs)]
 
 pub mod config;
 pub mod derivatives;
 pub mod envelope;
-pub mod full;
 pub mod error;
+pub mod full;
 pub mod ipopt;
 pub mod nmpc;
 pub mod orientation;
@@ -26,6 +28,7 @@ pub mod settings;
 
 pub use config::{Config, ExecutionMode};
 pub use error::{Error, Result};
+pub use full::{AnyController, ControllerMode, FullController};
 pub use nmpc::{Controller, ControllerSettings, StepInfo, flags};
 pub use orientation::OrientationController;
 pub use problem::{Instance, Problem, Sphere};

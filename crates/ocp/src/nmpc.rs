@@ -35,7 +35,7 @@ use crate::orientation::OrientationController;
 use crate::problem::{Problem, Sphere};
 use crate::reference::{Reference, SampledTrajectory};
 use crate::settings::OcpSettings;
-use nalgebra::{Isometry3, Vector3, Vector6};
+use nalgebra::{Isometry3, SVector, Vector3, Vector6};
 use nmpc_kinematics::{Robot, join, orientation_error, same_hemisphere, split};
 use nmpc_planner::{JointState, Planner};
 use serde::Deserialize;
@@ -201,20 +201,20 @@ pub struct StepInfo {
 /// second derivative the discrete jerk of (10e). The position is its integral from `q_0`, which
 /// stays within `|Δu| dt / 6` of the OCP's `q_κ` (the sum telescopes), so it does not drift.
 #[derive(Debug, Clone)]
-struct Solution {
-    t0: f64,
+pub(crate) struct Solution<const N: usize> {
+    pub t0: f64,
     /// Intervals of the fine grid: commands are read off them only (the coarse tail is
     /// foresight, not a plan to execute).
-    fine: usize,
-    q: Vec<Vector3<f64>>,
-    u: Vec<Vector3<f64>>,
+    pub fine: usize,
+    pub q: Vec<SVector<f64, N>>,
+    pub u: Vec<SVector<f64, N>>,
     /// `u_{-1}`, the input before the horizon.
-    u_before: Vector3<f64>,
-    soft: bool,
+    pub u_before: SVector<f64, N>,
+    pub soft: bool,
 }
 
-impl Solution {
-    fn input(&self, kappa: isize) -> Vector3<f64> {
+impl<const N: usize> Solution<N> {
+    fn input(&self, kappa: isize) -> SVector<f64, N> {
         if kappa < 0 {
             self.u_before
         } else {
@@ -222,8 +222,8 @@ impl Solution {
         }
     }
 
-    /// Commanded `q_m`, velocity and acceleration at `t`, or `None` past the horizon.
-    fn at(&self, t: f64, dt: f64) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+    /// Commanded joints, velocity and acceleration at `t`, or `None` past the horizon.
+    pub fn at(&self, t: f64, dt: f64) -> Option<(SVector<f64, N>, SVector<f64, N>, SVector<f64, N>)> {
         let k = self.fine;
         let s = (t - self.t0) / dt;
         if !(-1e-9..=k as f64 + 1e-9).contains(&s) {
@@ -248,6 +248,20 @@ impl Solution {
     }
 }
 
+impl<const N: usize> Solution<N> {
+    /// An empty solution for `k` intervals of which `fine` are fine.
+    pub fn empty(fine: usize, k: usize) -> Self {
+        Self {
+            u_before: SVector::zeros(),
+            t0: 0.0,
+            fine,
+            q: vec![SVector::zeros(); k + 1],
+            u: vec![SVector::zeros(); k],
+            soft: false,
+        }
+    }
+}
+
 /// The decomposed NMPC controller of one robot.
 pub struct Controller {
     robot: Robot,
@@ -259,8 +273,8 @@ pub struct Controller {
     reference: Reference,
     obstacles: Vec<Sphere>,
     band: (f64, f64),
-    solution: Option<Solution>,
-    scratch: Solution,
+    solution: Option<Solution<3>>,
+    scratch: Solution<3>,
     /// The last solve's primal-dual point that was adopted, and a buffer to shift it into.
     good_point: Option<Point>,
     reference_buffer: Vec<Vector3<f64>>,
@@ -285,43 +299,13 @@ impl Controller {
         settings.validate()?;
         let planner = Planner::new(robot.clone(), settings.planner)?;
         let problem = Problem::new(robot.clone(), settings.ocp)?;
-        let s = &settings.ocp;
-        let solver = Solver::new(
-            problem,
-            &[
-                ("tol", OptionValue::Num(s.tol)),
-                (
-                    "max_iter",
-                    OptionValue::Int(i32::try_from(s.max_iter).unwrap_or(i32::MAX)),
-                ),
-                ("hessian_approximation", OptionValue::Str("exact".into())),
-                ("nlp_scaling_method", OptionValue::Str("none".into())),
-                // Warm starts: tight pushes keep the shifted point where it is; measured in the
-                // IPOPT spike (docs/ocp.md) to cut iterations by half on this problem class.
-                ("warm_start_bound_push", OptionValue::Num(1e-9)),
-                ("warm_start_bound_frac", OptionValue::Num(1e-9)),
-                ("warm_start_slack_bound_push", OptionValue::Num(1e-9)),
-                ("warm_start_slack_bound_frac", OptionValue::Num(1e-9)),
-                ("warm_start_mult_bound_push", OptionValue::Num(1e-9)),
-                // MUMPS dominates each iteration (docs/ocp.md): skip iterative refinement and its
-                // scaling pass (-30% per iteration on this problem, measured).
-                ("min_refinement_steps", OptionValue::Int(0)),
-                ("mumps_scaling", OptionValue::Int(0)),
-            ],
-        )?;
+        let solver = Solver::new(problem, &solver_options(&settings.ocp))?;
         let envelope = LimitEnvelope::new(robot.limits(), settings.cycle).map_err(|e| Error::InvalidSettings {
             field: "controller.cycle",
             problem: e.to_string(),
         })?;
         let k = settings.ocp.intervals + settings.ocp.tail_intervals;
-        let empty = Solution {
-            u_before: Vector3::zeros(),
-            t0: 0.0,
-            fine: settings.ocp.intervals,
-            q: vec![Vector3::zeros(); k + 1],
-            u: vec![Vector3::zeros(); k],
-            soft: false,
-        };
+        let empty = Solution::empty(settings.ocp.intervals, k);
         let mut c = Self {
             orientation: OrientationController::new(settings.orientation_gain)
                 .with_braking(split(&robot.limits().acceleration).1 * settings.orientation_braking),
@@ -424,27 +408,7 @@ impl Controller {
     /// [`Error::TooManyObstacles`], [`Error::NotFinite`], [`Error::InvalidObstacle`]; the set is
     /// unchanged then.
     pub fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<()> {
-        if spheres.len() > self.settings.ocp.max_spheres {
-            return Err(Error::TooManyObstacles {
-                given: spheres.len(),
-                slots: self.settings.ocp.max_spheres,
-            });
-        }
-        if !t.is_finite() {
-            return Err(Error::NotFinite { what: "obstacle time" });
-        }
-        let sphere = |&(center, velocity, radius): &(Vector3<f64>, Vector3<f64>, f64)| Sphere {
-            center,
-            velocity,
-            radius,
-            time: t,
-        };
-        for (index, s) in spheres.iter().enumerate() {
-            sphere(s).check(index)?;
-        }
-        self.obstacles.clear();
-        self.obstacles.extend(spheres.iter().map(sphere));
-        Ok(())
+        replace_obstacles(&mut self.obstacles, self.settings.ocp.max_spheres, t, spheres)
     }
 
     /// Sets the wrist height band (10g), `z_min ≤ p_z ≤ z_max` (use ±∞ for none).
@@ -453,21 +417,7 @@ impl Controller {
     /// [`Error::NotFinite`] for NaN, [`Error::InvalidSettings`] when `z_min > z_max` or the
     /// problem was built without band rows.
     pub fn set_height_band(&mut self, z_min: f64, z_max: f64) -> Result<()> {
-        if z_min.is_nan() || z_max.is_nan() {
-            return Err(Error::NotFinite { what: "height band" });
-        }
-        if z_min > z_max {
-            return Err(Error::InvalidSettings {
-                field: "height_band",
-                problem: format!("z_min {z_min} > z_max {z_max}"),
-            });
-        }
-        if !self.settings.ocp.height_band && (z_min.is_finite() || z_max.is_finite()) {
-            return Err(Error::InvalidSettings {
-                field: "ocp.height_band",
-                problem: "the OCP was built without the height band".into(),
-            });
-        }
+        check_band(z_min, z_max, self.settings.ocp.height_band)?;
         self.band = (z_min, z_max);
         Ok(())
     }
@@ -547,28 +497,14 @@ impl Controller {
     }
 
     fn info(&self, t: f64, q: &Vector6<f64>, desired: &Isometry3<f64>, solved: bool, flags: u32) -> StepInfo {
-        let pose = self.robot.forward(q);
-        let (q_m, _) = split(q);
-        let wrist = self.robot.wrist_point(&q_m);
-        let reach = self.robot.wrist_reach();
-        let min_clearance = self
-            .obstacles
-            .iter()
-            .map(|s| (wrist - s.center_at(t)).norm() - (s.radius + reach))
-            .fold(f64::INFINITY, f64::min);
-        let r = self.last_report;
-        StepInfo {
+        step_info(
+            &self.robot,
+            &self.obstacles,
+            self.last_report,
+            (t, q, desired),
             solved,
-            solve_seconds: r.map_or(0.0, |r| r.seconds),
-            iterations: r.map_or(0, |r| r.iterations),
-            status: r.map(|r| r.status),
-            solver_status: r.map_or(0, |r| r.ipopt_status),
-            min_clearance,
-            position_error: (pose.translation.vector - desired.translation.vector).norm(),
-            orientation_error: orientation_error(&same_hemisphere(&desired.rotation, &pose.rotation), &pose.rotation)
-                .norm(),
             flags,
-        }
+        )
     }
 
     /// Solves the OCP from the command state at `t`; returns whether the result was adopted and
@@ -616,12 +552,7 @@ impl Controller {
         // Tell IPOPT whether the duals are worth anything (pre-built option strings: no
         // allocation per solve).
         self.solver.set_warm_start(warm);
-        let deadline = self
-            .settings
-            .solve_deadline
-            .is_finite()
-            .then(|| Instant::now() + Duration::from_secs_f64(self.settings.solve_deadline));
-        let report = self.solver.solve(deadline);
+        let report = self.solver.solve(deadline(&self.settings));
         self.last_report = Some(report);
         match report.status {
             SolveStatus::Converged | SolveStatus::Acceptable => {
@@ -631,11 +562,7 @@ impl Controller {
             }
             status => {
                 self.failures += 1;
-                flags |= match status {
-                    SolveStatus::DeadlineHit => flags::DEADLINE_HIT,
-                    SolveStatus::Infeasible => flags::INFEASIBLE,
-                    _ => flags::SOLVER_FAILED,
-                };
+                flags |= failure_flag(status);
                 (false, flags)
             }
         }
@@ -688,5 +615,134 @@ impl Controller {
             }
         }
         *self.solver.point_mut() = point;
+    }
+}
+
+/// The IPOPT options of every controller's OCP (module docs of [`crate::ipopt`], `docs/ocp.md`).
+pub(crate) fn solver_options(s: &OcpSettings) -> Vec<(&'static str, OptionValue)> {
+    vec![
+        ("tol", OptionValue::Num(s.tol)),
+        (
+            "max_iter",
+            OptionValue::Int(i32::try_from(s.max_iter).unwrap_or(i32::MAX)),
+        ),
+        ("hessian_approximation", OptionValue::Str("exact".into())),
+        ("nlp_scaling_method", OptionValue::Str("none".into())),
+        // Warm starts: tight pushes keep the shifted point where it is; measured in the
+        // IPOPT spike (docs/ocp.md) to cut iterations by half on this problem class.
+        ("warm_start_bound_push", OptionValue::Num(1e-9)),
+        ("warm_start_bound_frac", OptionValue::Num(1e-9)),
+        ("warm_start_slack_bound_push", OptionValue::Num(1e-9)),
+        ("warm_start_slack_bound_frac", OptionValue::Num(1e-9)),
+        ("warm_start_mult_bound_push", OptionValue::Num(1e-9)),
+        // MUMPS dominates each iteration (docs/ocp.md): skip iterative refinement and its
+        // scaling pass (-30% per iteration on this problem, measured).
+        ("min_refinement_steps", OptionValue::Int(0)),
+        ("mumps_scaling", OptionValue::Int(0)),
+    ]
+}
+
+/// Replaces `obstacles` by `spheres` (centres valid at `t`), or leaves it unchanged on error.
+///
+/// # Errors
+/// [`Error::TooManyObstacles`], [`Error::NotFinite`], [`Error::InvalidObstacle`].
+pub(crate) fn replace_obstacles(
+    obstacles: &mut Vec<Sphere>,
+    slots: usize,
+    t: f64,
+    spheres: &[(Vector3<f64>, Vector3<f64>, f64)],
+) -> Result<()> {
+    if spheres.len() > slots {
+        return Err(Error::TooManyObstacles {
+            given: spheres.len(),
+            slots,
+        });
+    }
+    if !t.is_finite() {
+        return Err(Error::NotFinite { what: "obstacle time" });
+    }
+    let sphere = |&(center, velocity, radius): &(Vector3<f64>, Vector3<f64>, f64)| Sphere {
+        center,
+        velocity,
+        radius,
+        time: t,
+    };
+    for (index, s) in spheres.iter().enumerate() {
+        sphere(s).check(index)?;
+    }
+    obstacles.clear();
+    obstacles.extend(spheres.iter().map(sphere));
+    Ok(())
+}
+
+/// Checks a height band for a problem with (`rows`) or without band rows.
+///
+/// # Errors
+/// As [`Controller::set_height_band`].
+pub(crate) fn check_band(z_min: f64, z_max: f64, rows: bool) -> Result<()> {
+    if z_min.is_nan() || z_max.is_nan() {
+        return Err(Error::NotFinite { what: "height band" });
+    }
+    if z_min > z_max {
+        return Err(Error::InvalidSettings {
+            field: "height_band",
+            problem: format!("z_min {z_min} > z_max {z_max}"),
+        });
+    }
+    if !rows && (z_min.is_finite() || z_max.is_finite()) {
+        return Err(Error::InvalidSettings {
+            field: "ocp.height_band",
+            problem: "the OCP was built without the height band".into(),
+        });
+    }
+    Ok(())
+}
+
+/// The flag of a solve that was not adopted.
+pub(crate) fn failure_flag(status: SolveStatus) -> u32 {
+    match status {
+        SolveStatus::DeadlineHit => flags::DEADLINE_HIT,
+        SolveStatus::Infeasible => flags::INFEASIBLE,
+        _ => flags::SOLVER_FAILED,
+    }
+}
+
+/// The wall-clock deadline of a solve that starts now.
+pub(crate) fn deadline(settings: &ControllerSettings) -> Option<Instant> {
+    settings
+        .solve_deadline
+        .is_finite()
+        .then(|| Instant::now() + Duration::from_secs_f64(settings.solve_deadline))
+}
+
+/// The report of one step that commands `q` for time `t` against the `desired` tool pose.
+pub(crate) fn step_info(
+    robot: &Robot,
+    obstacles: &[Sphere],
+    report: Option<SolveReport>,
+    command: (f64, &Vector6<f64>, &Isometry3<f64>),
+    solved: bool,
+    flags: u32,
+) -> StepInfo {
+    let (t, q, desired) = command;
+    let pose = robot.forward(q);
+    let (q_m, _) = split(q);
+    let wrist = robot.wrist_point(&q_m);
+    let reach = robot.wrist_reach();
+    let min_clearance = obstacles
+        .iter()
+        .map(|s| (wrist - s.center_at(t)).norm() - (s.radius + reach))
+        .fold(f64::INFINITY, f64::min);
+    StepInfo {
+        solved,
+        solve_seconds: report.map_or(0.0, |r| r.seconds),
+        iterations: report.map_or(0, |r| r.iterations),
+        status: report.map(|r| r.status),
+        solver_status: report.map_or(0, |r| r.ipopt_status),
+        min_clearance,
+        position_error: (pose.translation.vector - desired.translation.vector).norm(),
+        orientation_error: orientation_error(&same_hemisphere(&desired.rotation, &pose.rotation), &pose.rotation)
+            .norm(),
+        flags,
     }
 }

@@ -6,8 +6,8 @@
 
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use nmpc_kinematics::Robot;
-use nmpc_ocp::ipopt::{Nlp, OptionValue, Solver};
 use nmpc_ocp::full::FullProblem as Problem;
+use nmpc_ocp::ipopt::{Nlp, OptionValue, Solver};
 use nmpc_ocp::{Formulation, OcpSettings, Sphere};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 
@@ -70,7 +70,11 @@ fn random_x(p: &Problem, rng: &mut StdRng) -> Vec<f64> {
 fn realistic_x(p: &Problem, rng: &mut StdRng) -> Vec<f64> {
     let mut x = random_x(p, rng);
     let k = p.intervals();
-    let nx = if p.settings().formulation == Formulation::Differential { 13 } else { 6 };
+    let nx = if p.settings().formulation == Formulation::Differential {
+        13
+    } else {
+        6
+    };
     for kappa in 0..=k {
         let at = kappa * (nx + 6);
         let q = Vector6::from_column_slice(&x[at + nx - 6..at + nx]);
@@ -86,7 +90,11 @@ fn realistic_x(p: &Problem, rng: &mut StdRng) -> Vec<f64> {
 /// Re-targets `p` so that its reference lies within a centimetre and 0.01 rad of the poses of `x`.
 fn track_nearby(p: &mut Problem, x: &[f64], rng: &mut StdRng) {
     let k = p.intervals();
-    let nx = if p.settings().formulation == Formulation::Differential { 13 } else { 6 };
+    let nx = if p.settings().formulation == Formulation::Differential {
+        13
+    } else {
+        6
+    };
     let q = |kappa: usize| Vector6::from_column_slice(&x[kappa * (nx + 6) + nx - 6..kappa * (nx + 6) + nx]);
     let reference: Vec<_> = (1..=k)
         .map(|kappa| {

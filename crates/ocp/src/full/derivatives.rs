@@ -98,7 +98,9 @@ impl FullProblem {
             let (at, n) = self.stage_vars(kappa);
             self.cache.stage[kappa] = if self.layout.differential() {
                 let c = self.c;
-                model::expand(&std::array::from_fn(|i| x[at + i]), |s| model::stage_differential(&c, s))
+                model::expand(&std::array::from_fn(|i| x[at + i]), |s| {
+                    model::stage_differential(&c, s)
+                })
             } else {
                 let robot = &self.robot;
                 let e: Expansion<N, STAGE_OUTPUTS> =
@@ -109,8 +111,9 @@ impl FullProblem {
         if self.layout.differential() {
             for kappa in 0..self.layout.k {
                 let (at, h, robot) = (self.step_vars(kappa), self.grid.h[kappa], &self.robot);
-                self.cache.step[kappa] =
-                    model::expand(&std::array::from_fn(|i| x[at + i]), |z| model::step_outputs(robot, z, h));
+                self.cache.step[kappa] = model::expand(&std::array::from_fn(|i| x[at + i]), |z| {
+                    model::step_outputs(robot, z, h)
+                });
             }
         }
         self.cache.x.copy_from_slice(x);
@@ -147,7 +150,10 @@ impl FullProblem {
         if kappa >= 1 && m.sigma != 0.0 {
             let h = self.grid.h[kappa - 1];
             let (p_des, _) = self.data.reference[kappa - 1];
-            let (w_p, w_o) = (2.0 * m.sigma * h * self.settings.weights.mu_p, 2.0 * m.sigma * h * self.mu_o);
+            let (w_p, w_o) = (
+                2.0 * m.sigma * h * self.settings.weights.mu_p,
+                2.0 * m.sigma * h * self.mu_o,
+            );
             let form = &self.orientation_forms[kappa - 1];
             let xi = Vector4::new(y[3], y[4], y[5], y[6]);
             let qxi = form * xi;
@@ -184,7 +190,11 @@ impl FullProblem {
         let l = &self.layout;
         let row = |r: usize| if l.band_rows { lambda[r] + lambda[r + 1] } else { 0.0 };
         for (j, mu) in sphere.iter_mut().enumerate() {
-            let own = if kappa >= 1 { lambda[l.row_sphere(kappa, j)] } else { 0.0 };
+            let own = if kappa >= 1 {
+                lambda[l.row_sphere(kappa, j)]
+            } else {
+                0.0
+            };
             let next = if kappa < l.k {
                 self.beta(kappa + 1) * lambda[l.row_sphere(kappa + 1, j)]
             } else {
@@ -295,7 +305,10 @@ impl FullProblem {
         for kappa in 1..=l.k {
             let beta = self.beta(kappa);
             let y = self.stage_values(x, kappa);
-            let (p, before) = (Vector3::new(y[7], y[8], y[9]), Vector3::new(y_before[7], y_before[8], y_before[9]));
+            let (p, before) = (
+                Vector3::new(y[7], y[8], y[9]),
+                Vector3::new(y_before[7], y_before[8], y_before[9]),
+            );
             let slack = if l.has_slacks() { x[l.slack(kappa)] } else { 0.0 };
             for j in 0..l.spheres {
                 let h = (p - self.center(kappa, j)).norm_squared() - self.radii2[j];

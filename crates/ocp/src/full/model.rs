@@ -48,7 +48,11 @@ pub(crate) fn rk4_step<T: RealField + Copy>(
     }
     let half = convert::<f64, T>(0.5);
     let f = |w: &Vector3<T>, xi: &Quaternion<T>| Quaternion::from_imag(*w) * *xi * half;
-    let (h2, h1, h6) = (convert::<f64, T>(h / 2.0), convert::<f64, T>(h), convert::<f64, T>(h / 6.0));
+    let (h2, h1, h6) = (
+        convert::<f64, T>(h / 2.0),
+        convert::<f64, T>(h),
+        convert::<f64, T>(h / 6.0),
+    );
     let two = convert::<f64, T>(2.0);
     let k1 = f(&w[0], xi);
     let k2 = f(&w[1], &(*xi + k1 * h2));
@@ -88,7 +92,18 @@ pub(crate) fn stage_differential<T: RealField + Copy>(c: &Vector3<f64>, s: &[T; 
     let two = convert::<f64, T>(2.0);
     let t = zeta.cross(&c) * two;
     let rc = c + t * s[3] + zeta.cross(&t);
-    [s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[0] - rc.x, s[1] - rc.y, s[2] - rc.z]
+    [
+        s[0],
+        s[1],
+        s[2],
+        s[3],
+        s[4],
+        s[5],
+        s[6],
+        s[0] - rc.x,
+        s[1] - rc.y,
+        s[2] - rc.z,
+    ]
 }
 
 /// Values, gradients and Hessians of `O` outputs with respect to `N` inputs.
@@ -162,7 +177,11 @@ mod tests {
             assert!((xi.norm() - 1.0).abs() < 1e-15);
         }
         let pose = robot.forward(&(q0 + u * (20.0 * h)));
-        assert!((p - pose.translation.vector).norm() < 1e-7, "{}", (p - pose.translation.vector).norm());
+        assert!(
+            (p - pose.translation.vector).norm() < 1e-7,
+            "{}",
+            (p - pose.translation.vector).norm()
+        );
         let angle = UnitQuaternion::new_unchecked(xi).angle_to(&pose.rotation);
         assert!(angle < 1e-7, "{angle}");
     }

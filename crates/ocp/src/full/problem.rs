@@ -274,7 +274,13 @@ impl FullProblem {
             elbow,
             band: d.band,
         };
-        bounds.fill(l, &self.grid, self.robot.limits(), |j| d.spheres[j].is_some(), [x_l, x_u, g_l, g_u]);
+        bounds.fill(
+            l,
+            &self.grid,
+            self.robot.limits(),
+            |j| d.spheres[j].is_some(),
+            [x_l, x_u, g_l, g_u],
+        );
         if l.differential() {
             let pose = self.robot.forward(&d.q0);
             let r = pose.rotation;
