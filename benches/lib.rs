@@ -29,7 +29,7 @@ pub fn paper_goal_pose() -> Isometry3<f64> {
 
 use nalgebra::Vector6;
 use nmpc_kinematics::Robot;
-use nmpc_ocp::{Controller, ControllerSettings, Formulation, OcpSettings};
+use nmpc_ocp::{AnyController, Controller, ControllerMode, ControllerSettings, Formulation, OcpSettings, flags};
 
 /// The three cases of the paper's Table 3, on the paper's motion.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,6 +69,7 @@ impl Case {
 pub struct SolveTimes {
     seconds: Vec<f64>,
     iterations: Vec<u32>,
+    failed: usize,
 }
 
 impl SolveTimes {
@@ -98,6 +99,10 @@ impl SolveTimes {
         i.sort_unstable();
         i.get(i.len() / 2).copied().unwrap_or(0)
     }
+    /// Solves that were not adopted (failed, infeasible); not in the times.
+    pub fn failed(&self) -> usize {
+        self.failed
+    }
     /// Largest iteration count.
     pub fn iterations_max(&self) -> u32 {
         self.iterations.iter().copied().max().unwrap_or(0)
@@ -107,6 +112,60 @@ impl SolveTimes {
 /// A controller for `case` with the paper's settings except the formulation and `k`, sized for
 /// exactly the constraints of the case, at the start of the paper's motion with its goal set.
 pub fn paper_controller(case: Case, formulation: Formulation, k: usize) -> (Controller, Vector6<f64>) {
+    match any_controller(&Setup::table3(case, ControllerMode::Decomposed, formulation, k)) {
+        (AnyController::Decomposed(c), q0) => (c, q0),
+        _ => unreachable!("a decomposed set-up builds a decomposed controller"),
+    }
+}
+
+/// One benchmark set-up: a Table 3 case, the controller mode and formulation, `k`, and extra
+/// sphere slots (filled with spheres far from the path, for the scaling curves).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Setup {
+    /// The Table 3 case.
+    pub case: Case,
+    /// Decomposed or full.
+    pub mode: ControllerMode,
+    /// State representation.
+    pub formulation: Formulation,
+    /// Fine intervals `k`.
+    pub k: usize,
+    /// Spheres added away from the path (each costs `k` rows per solve).
+    pub extra_spheres: usize,
+}
+
+impl Setup {
+    /// A Table 3 set-up (no extra spheres).
+    pub fn table3(case: Case, mode: ControllerMode, formulation: Formulation, k: usize) -> Self {
+        Self {
+            case,
+            mode,
+            formulation,
+            k,
+            extra_spheres: 0,
+        }
+    }
+
+    /// Short name: `decomposed`, `full (paper)` or `full (direct)`, with the formulation for the
+    /// decomposed one.
+    pub fn name(&self) -> String {
+        match (self.mode, self.formulation) {
+            (ControllerMode::Decomposed, f) => format!("decomposed ({f:?})").to_lowercase(),
+            (ControllerMode::Full, Formulation::Differential) => "full (paper)".into(),
+            (ControllerMode::Full, Formulation::Direct) => "full (direct)".into(),
+        }
+    }
+}
+
+/// The controller of `setup` at the start of the paper's motion with its goal, obstacles and band.
+pub fn any_controller(setup: &Setup) -> (AnyController, Vector6<f64>) {
+    let Setup {
+        case,
+        mode,
+        formulation,
+        k,
+        extra_spheres,
+    } = *setup;
     let robot = Robot::staubli_tx2_90();
     let z = case.tool_z();
     let q0 = match robot.inverse(&tool_down_at(0.110, -0.350, z)) {
@@ -117,26 +176,34 @@ pub fn paper_controller(case: Case, formulation: Formulation, k: usize) -> (Cont
         ocp: OcpSettings {
             formulation,
             intervals: k,
-            max_spheres: if case == Case::NoObstacle { 0 } else { 1 },
+            max_spheres: usize::from(case != Case::NoObstacle) + extra_spheres,
             height_band: case == Case::ObstacleAndBand,
             ..OcpSettings::default()
         },
         solve_deadline: f64::INFINITY,
         ..ControllerSettings::default()
     };
-    let mut c = match Controller::new(robot.clone(), settings, &q0) {
+    let mut c = match AnyController::new(mode, robot.clone(), settings, &q0) {
         Ok(c) => c,
         Err(e) => panic!("controller: {e}"),
     };
     if let Err(e) = c.set_goal(&tool_down_at(0.780, 0.390, z), 0.5, Some(1.5)) {
         panic!("goal: {e}");
     }
+    let mut spheres = Vec::new();
     if case != Case::NoObstacle {
         // Across the reference path at t = 1.25 s, 15 cm above it: a detour is needed.
         let center = c.reference().wrist_point(&robot, 1.25) + nalgebra::Vector3::new(0.0, 0.0, 0.15);
-        if let Err(e) = c.set_obstacles(0.0, &[(center, nalgebra::Vector3::zeros(), 0.05)]) {
-            panic!("obstacles: {e}");
-        }
+        spheres.push((center, nalgebra::Vector3::zeros(), 0.05));
+    }
+    // Extra spheres on a ring 2.5 m from the base axis, 1 m above it: out of reach, inactive.
+    for i in 0..extra_spheres {
+        let a = std::f64::consts::TAU * i as f64 / extra_spheres as f64;
+        let center = nalgebra::Vector3::new(2.5 * a.cos(), 2.5 * a.sin(), 1.0);
+        spheres.push((center, nalgebra::Vector3::zeros(), 0.05));
+    }
+    if let Err(e) = c.set_obstacles(0.0, &spheres) {
+        panic!("obstacles: {e}");
     }
     if case == Case::ObstacleAndBand
         && let Err(e) = c.set_height_band(-0.228, -0.145)
@@ -148,11 +215,18 @@ pub fn paper_controller(case: Case, formulation: Formulation, k: usize) -> (Cont
 
 /// Runs the paper's motion in closed loop (ideal robot, 2.5 s) and collects every solve's time.
 pub fn closed_loop_solve_times(case: Case, formulation: Formulation, k: usize) -> SolveTimes {
-    let (mut c, mut q) = paper_controller(case, formulation, k);
+    closed_loop(&Setup::table3(case, ControllerMode::Decomposed, formulation, k))
+}
+
+/// Runs `setup` in closed loop (ideal robot, 2.5 s of the paper's motion) and collects every
+/// adopted solve's time and iterations.
+pub fn closed_loop(setup: &Setup) -> SolveTimes {
+    let (mut c, mut q) = any_controller(setup);
     let cycle = c.settings().cycle;
     let mut out = SolveTimes {
         seconds: Vec::new(),
         iterations: Vec::new(),
+        failed: 0,
     };
     for i in 0..(2.5 / cycle).round() as usize {
         match c.step(i as f64 * cycle, &q) {
@@ -161,6 +235,8 @@ pub fn closed_loop_solve_times(case: Case, formulation: Formulation, k: usize) -
                 if info.solved {
                     out.seconds.push(info.solve_seconds);
                     out.iterations.push(info.iterations);
+                } else if info.flags & (flags::SOLVER_FAILED | flags::INFEASIBLE | flags::DEADLINE_HIT) != 0 {
+                    out.failed += 1;
                 }
             }
             Err(e) => panic!("step: {e}"),

@@ -1,0 +1,104 @@
+//! Scaling curves: median per-OCP solve time over the closed loop of the paper's motion (no
+//! obstacle case) against the number of fine intervals `k` (5..50), and, at `k = 10`, against
+//! the number of sphere slots (0..32; the spheres sit out of reach, so only their rows cost).
+//! Prints the data as markdown tables and plots both curves to `docs/img/scaling_k.svg` and
+//! `docs/img/scaling_spheres.svg`.
+//!
+//! `cargo bench -p nmpc-benches --bench scaling`
+//!
+//! The paper's full formulation is sampled at fewer points: one of its closed-loop runs takes
+//! minutes at large `k`.
+
+use nmpc_benches::{Case, Setup, closed_loop};
+use nmpc_ocp::{ControllerMode, Formulation};
+use plotters::prelude::*;
+
+type Curve = (String, Vec<(f64, f64)>);
+
+fn setups() -> [(ControllerMode, Formulation, &'static [usize], &'static [usize]); 3] {
+    const K_ALL: &[usize] = &[5, 10, 15, 20, 30, 40, 50];
+    const S_ALL: &[usize] = &[0, 1, 2, 4, 8, 16, 32];
+    [
+        (ControllerMode::Decomposed, Formulation::Differential, K_ALL, S_ALL),
+        (ControllerMode::Full, Formulation::Direct, K_ALL, S_ALL),
+        (ControllerMode::Full, Formulation::Differential, &[5, 10, 20], &[0, 8, 32]),
+    ]
+}
+
+fn measure(axis: &str, vary: impl Fn(&mut Setup, usize)) -> Vec<Curve> {
+    println!("\n| controller | {axis} | solves | median [ms] | p99 [ms] | iterations median |");
+    println!("|---|---|---|---|---|---|");
+    let mut curves = Vec::new();
+    for (mode, formulation, ks, spheres) in setups() {
+        let values = if axis == "k" { ks } else { spheres };
+        let mut points = Vec::new();
+        let mut name = String::new();
+        for &v in values {
+            let mut setup = Setup::table3(Case::NoObstacle, mode, formulation, 10);
+            vary(&mut setup, v);
+            name = setup.name();
+            let s = closed_loop(&setup);
+            println!(
+                "| {name} | {v} | {} | {:.2} | {:.2} | {} |",
+                s.count(),
+                s.quantile(0.5) * 1e3,
+                s.quantile(0.99) * 1e3,
+                s.iterations_median()
+            );
+            points.push((v as f64, s.quantile(0.5) * 1e3));
+        }
+        curves.push((name, points));
+    }
+    curves
+}
+
+fn plot(path: &str, x_label: &str, curves: &[Curve]) -> Result<(), Box<dyn std::error::Error>> {
+    let x_max = curves.iter().flat_map(|(_, p)| p.iter().map(|v| v.0)).fold(1.0, f64::max);
+    let y_max = curves.iter().flat_map(|(_, p)| p.iter().map(|v| v.1)).fold(1.0, f64::max);
+    let root = SVGBackend::new(path, (720, 480)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max * 1.05, (0.1..y_max * 1.5).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc("median solve time [ms]")
+        .draw()?;
+    for (i, (name, points)) in curves.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(2)))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart.draw_series(points.iter().map(|p| Circle::new(*p, 3, color.filled())))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn main() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/img");
+    if let Err(e) = std::fs::create_dir_all(dir) {
+        panic!("{dir}: {e}");
+    }
+    let by_k = measure("k", |s, v| s.k = v);
+    let by_spheres = measure("spheres", |s, v| s.extra_spheres = v);
+    for (file, label, curves) in [
+        ("scaling_k.svg", "fine intervals k (tail of 5 x 0.1 s)", &by_k),
+        ("scaling_spheres.svg", "sphere slots (k = 10)", &by_spheres),
+    ] {
+        let path = format!("{dir}/{file}");
+        if let Err(e) = plot(&path, label, curves) {
+            panic!("{path}: {e}");
+        }
+        println!("\nplotted {path}");
+    }
+}
