@@ -58,9 +58,14 @@ fn instance(case: Case, formulation: Formulation, k: usize) -> Option<Solver<Ful
         (f64::NEG_INFINITY, f64::INFINITY)
     };
     let u = |t: f64| reference.velocity(t);
-    let set = solver
-        .nlp_mut()
-        .set_instance(t, &reference.position(t), &[u(t - 0.005), u(t - 0.015)], &poses, &spheres, band);
+    let set = solver.nlp_mut().set_instance(
+        t,
+        &reference.position(t),
+        &[u(t - 0.005), u(t - 0.015)],
+        &poses,
+        &spheres,
+        band,
+    );
     if let Err(e) = set {
         panic!("instance: {e}");
     }

@@ -21,7 +21,12 @@ fn setups() -> [(ControllerMode, Formulation, &'static [usize], &'static [usize]
     [
         (ControllerMode::Decomposed, Formulation::Differential, K_ALL, S_ALL),
         (ControllerMode::Full, Formulation::Direct, K_ALL, S_ALL),
-        (ControllerMode::Full, Formulation::Differential, &[5, 10, 20], &[0, 8, 32]),
+        (
+            ControllerMode::Full,
+            Formulation::Differential,
+            &[5, 10, 20],
+            &[0, 8, 32],
+        ),
     ]
 }
 
@@ -53,8 +58,14 @@ fn measure(axis: &str, vary: impl Fn(&mut Setup, usize)) -> Vec<Curve> {
 }
 
 fn plot(path: &str, x_label: &str, curves: &[Curve]) -> Result<(), Box<dyn std::error::Error>> {
-    let x_max = curves.iter().flat_map(|(_, p)| p.iter().map(|v| v.0)).fold(1.0, f64::max);
-    let y_max = curves.iter().flat_map(|(_, p)| p.iter().map(|v| v.1)).fold(1.0, f64::max);
+    let x_max = curves
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|v| v.0))
+        .fold(1.0, f64::max);
+    let y_max = curves
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|v| v.1))
+        .fold(1.0, f64::max);
     let root = SVGBackend::new(path, (720, 480)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)

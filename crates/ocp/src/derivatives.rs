@@ -10,7 +10,6 @@
 //! `Problem::hessian_into` run once in recording mode at construction, and every later call
 //! emits its values in the same order into the recorded slots.
 
-use crate::ipopt::{Nlp, Sizes};
 use crate::problem::{Layout, Problem, zero_derivatives};
 use nalgebra::Vector3;
 use nmpc_kinematics::WristPointDerivatives;
@@ -442,76 +441,87 @@ pub(crate) fn cost_scale(settings: &crate::settings::OcpSettings) -> f64 {
     100.0 / (2.0 * settings.dt * reference * 0.01)
 }
 
-impl Nlp for Problem {
-    fn sizes(&self) -> Sizes {
-        Sizes {
-            variables: self.layout.variables(),
-            constraints: self.layout.constraints(),
-            jacobian_nonzeros: self.jacobian_pattern.len(),
-            hessian_nonzeros: self.hessian_pattern.len(),
+/// Implements [`crate::ipopt::Nlp`] for an OCP type with the fields and evaluation methods of [`Problem`]
+/// (`layout`, the recorded patterns and slots, `fill_bounds`, `objective_at`, `gradient_at`,
+/// `constraints_at`, `jacobian_into`, `hessian_into`, `cost_scale`): the decomposed and the full
+/// OCP hand themselves to IPOPT the same way.
+macro_rules! impl_nlp {
+    ($problem:ty) => {
+        impl $crate::ipopt::Nlp for $problem {
+            fn sizes(&self) -> $crate::ipopt::Sizes {
+                $crate::ipopt::Sizes {
+                    variables: self.layout.variables(),
+                    constraints: self.layout.constraints(),
+                    jacobian_nonzeros: self.jacobian_pattern.len(),
+                    hessian_nonzeros: self.hessian_pattern.len(),
+                }
+            }
+
+            fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+                self.fill_bounds(x_l, x_u, g_l, g_u);
+            }
+
+            fn objective(&mut self, x: &[f64]) -> f64 {
+                self.cost_scale() * self.objective_at(x)
+            }
+
+            fn gradient(&mut self, x: &[f64], grad: &mut [f64]) {
+                self.gradient_at(x, grad);
+                let scale = self.cost_scale();
+                grad.iter_mut().for_each(|g| *g *= scale);
+            }
+
+            fn constraints(&mut self, x: &[f64], g: &mut [f64]) {
+                self.constraints_at(x, g);
+            }
+
+            fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+                for (n, (r, c)) in self.jacobian_pattern.iter().enumerate() {
+                    rows[n] = *r as i32;
+                    cols[n] = *c as i32;
+                }
+            }
+
+            fn jacobian_values(&mut self, x: &[f64], values: &mut [f64]) {
+                values.fill(0.0);
+                let slots = std::mem::take(&mut self.jacobian_slots);
+                self.jacobian_into(
+                    x,
+                    &mut $crate::derivatives::Sink::Values {
+                        slots: &slots,
+                        values,
+                        next: 0,
+                    },
+                );
+                self.jacobian_slots = slots;
+            }
+
+            fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+                for (n, (r, c)) in self.hessian_pattern.iter().enumerate() {
+                    rows[n] = *r as i32;
+                    cols[n] = *c as i32;
+                }
+            }
+
+            fn hessian_values(&mut self, x: &[f64], sigma: f64, lambda: &[f64], values: &mut [f64]) {
+                values.fill(0.0);
+                let slots = std::mem::take(&mut self.hessian_slots);
+                let sigma = sigma * self.cost_scale();
+                self.hessian_into(
+                    x,
+                    sigma,
+                    lambda,
+                    &mut $crate::derivatives::Sink::Values {
+                        slots: &slots,
+                        values,
+                        next: 0,
+                    },
+                );
+                self.hessian_slots = slots;
+            }
         }
-    }
-
-    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
-        self.fill_bounds(x_l, x_u, g_l, g_u);
-    }
-
-    fn objective(&mut self, x: &[f64]) -> f64 {
-        self.cost_scale() * self.objective_at(x)
-    }
-
-    fn gradient(&mut self, x: &[f64], grad: &mut [f64]) {
-        self.gradient_at(x, grad);
-        let scale = self.cost_scale();
-        grad.iter_mut().for_each(|g| *g *= scale);
-    }
-
-    fn constraints(&mut self, x: &[f64], g: &mut [f64]) {
-        self.constraints_at(x, g);
-    }
-
-    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
-        for (n, (r, c)) in self.jacobian_pattern.iter().enumerate() {
-            rows[n] = *r as i32;
-            cols[n] = *c as i32;
-        }
-    }
-
-    fn jacobian_values(&mut self, x: &[f64], values: &mut [f64]) {
-        values.fill(0.0);
-        let slots = std::mem::take(&mut self.jacobian_slots);
-        self.jacobian_into(
-            x,
-            &mut Sink::Values {
-                slots: &slots,
-                values,
-                next: 0,
-            },
-        );
-        self.jacobian_slots = slots;
-    }
-
-    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
-        for (n, (r, c)) in self.hessian_pattern.iter().enumerate() {
-            rows[n] = *r as i32;
-            cols[n] = *c as i32;
-        }
-    }
-
-    fn hessian_values(&mut self, x: &[f64], sigma: f64, lambda: &[f64], values: &mut [f64]) {
-        values.fill(0.0);
-        let slots = std::mem::take(&mut self.hessian_slots);
-        let sigma = sigma * self.cost_scale();
-        self.hessian_into(
-            x,
-            sigma,
-            lambda,
-            &mut Sink::Values {
-                slots: &slots,
-                values,
-                next: 0,
-            },
-        );
-        self.hessian_slots = slots;
-    }
+    };
 }
+pub(crate) use impl_nlp;
+
+impl_nlp!(Problem);

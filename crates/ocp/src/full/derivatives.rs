@@ -2,10 +2,10 @@
 //! constraints, constraint Jacobian and Lagrangian Hessian.
 //!
 //! The nonlinear pieces are the pose outputs of each stage `y = [p_e, ξ, p_ζ]`
-//! ([`model::stage_direct`], [`model::stage_differential`]) and, in the paper's formulation, the
-//! RK4 step of eq. (4) ([`model::step_outputs`]). Their gradients and Hessians come from
+//! (`model::stage_direct`, `model::stage_differential`) and, in the paper's formulation, the
+//! RK4 step of eq. (4) (`model::step_outputs`). Their gradients and Hessians come from
 //! forward-mode AD with second-order dual numbers (`num-dual`) over the same generic code that
-//! gives their values, once per new `x` ([`FullCache`]). The cost and the constraints are simple
+//! gives their values, once per new `x` (`FullCache`). The cost and the constraints are simple
 //! functions `φ(y)` of those outputs, and the chain rule
 //! `∇²_x φ(y(x)) = Gᵀ ∇²φ G + Σ_m ∂φ/∂y_m ∇²y_m` (with `G = ∂y/∂x`) assembles the Lagrangian
 //! Hessian from them. No finite differences anywhere.
@@ -15,7 +15,6 @@
 use super::model::{self, Expansion, STAGE_OUTPUTS, STEP_INPUTS, STEP_OUTPUTS};
 use super::problem::{FullProblem, N};
 use crate::derivatives::Sink;
-use crate::ipopt::{Nlp, Sizes};
 use crate::problem::Layout;
 use nalgebra::{Vector3, Vector4, Vector6};
 
@@ -474,76 +473,4 @@ impl FullProblem {
     }
 }
 
-impl Nlp for FullProblem {
-    fn sizes(&self) -> Sizes {
-        Sizes {
-            variables: self.layout.variables(),
-            constraints: self.layout.constraints(),
-            jacobian_nonzeros: self.jacobian_pattern.len(),
-            hessian_nonzeros: self.hessian_pattern.len(),
-        }
-    }
-
-    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
-        self.fill_bounds(x_l, x_u, g_l, g_u);
-    }
-
-    fn objective(&mut self, x: &[f64]) -> f64 {
-        self.cost_scale() * self.objective_at(x)
-    }
-
-    fn gradient(&mut self, x: &[f64], grad: &mut [f64]) {
-        self.gradient_at(x, grad);
-        let scale = self.cost_scale();
-        grad.iter_mut().for_each(|g| *g *= scale);
-    }
-
-    fn constraints(&mut self, x: &[f64], g: &mut [f64]) {
-        self.constraints_at(x, g);
-    }
-
-    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
-        for (n, (r, c)) in self.jacobian_pattern.iter().enumerate() {
-            rows[n] = *r as i32;
-            cols[n] = *c as i32;
-        }
-    }
-
-    fn jacobian_values(&mut self, x: &[f64], values: &mut [f64]) {
-        values.fill(0.0);
-        let slots = std::mem::take(&mut self.jacobian_slots);
-        self.jacobian_into(
-            x,
-            &mut Sink::Values {
-                slots: &slots,
-                values,
-                next: 0,
-            },
-        );
-        self.jacobian_slots = slots;
-    }
-
-    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
-        for (n, (r, c)) in self.hessian_pattern.iter().enumerate() {
-            rows[n] = *r as i32;
-            cols[n] = *c as i32;
-        }
-    }
-
-    fn hessian_values(&mut self, x: &[f64], sigma: f64, lambda: &[f64], values: &mut [f64]) {
-        values.fill(0.0);
-        let slots = std::mem::take(&mut self.hessian_slots);
-        let sigma = sigma * self.cost_scale();
-        self.hessian_into(
-            x,
-            sigma,
-            lambda,
-            &mut Sink::Values {
-                slots: &slots,
-                values,
-                next: 0,
-            },
-        );
-        self.hessian_slots = slots;
-    }
-}
+crate::derivatives::impl_nlp!(FullProblem);

@@ -3,7 +3,7 @@
 //!
 //! Every function is generic over the scalar, so that the values come from `f64` and the exact
 //! first and second derivatives from forward-mode AD (`num-dual`) over the same code
-//! ([`expand`]).
+//! (`expand`).
 //!
 //! **Dynamics** (the paper's formulation, states `x = [p_e, ξ, q]`):
 //! `ṗ_e = J_v(q) u`, `ξ̇ = ½ [0, ω] ⊗ ξ` with `ω = J_ω(q) u` (rows 0..3 and 3..6 of `J_w^e`, eq. (4),
