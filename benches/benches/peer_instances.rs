@@ -55,23 +55,9 @@ fn string(s: &str) -> String {
 }
 
 /// The IPOPT options of `Controller::new` (which keeps them private), in the same order.
+/// The controller's own IPOPT options.
 fn ipopt_options(s: &OcpSettings) -> Vec<(&'static str, OptionValue)> {
-    vec![
-        ("tol", OptionValue::Num(s.tol)),
-        (
-            "max_iter",
-            OptionValue::Int(i32::try_from(s.max_iter).unwrap_or(i32::MAX)),
-        ),
-        ("hessian_approximation", OptionValue::Str("exact".into())),
-        ("nlp_scaling_method", OptionValue::Str("none".into())),
-        ("warm_start_bound_push", OptionValue::Num(1e-9)),
-        ("warm_start_bound_frac", OptionValue::Num(1e-9)),
-        ("warm_start_slack_bound_push", OptionValue::Num(1e-9)),
-        ("warm_start_slack_bound_frac", OptionValue::Num(1e-9)),
-        ("warm_start_mult_bound_push", OptionValue::Num(1e-9)),
-        ("min_refinement_steps", OptionValue::Int(0)),
-        ("mumps_scaling", OptionValue::Int(0)),
-    ]
+    nmpc_ocp::solver_options(s)
 }
 
 /// The options as JSON, for the peer to copy.

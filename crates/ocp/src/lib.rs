@@ -9,6 +9,8 @@
 //! * [`orientation`]: the Jacobian-transpose controller, eqs. (11)–(13);
 //! * [`reference`](mod@reference): what the NMPC tracks (a plan, a user trajectory, or a hold);
 //! * [`nmpc`]: the receding-horizon [`Controller`] (the Rust API);
+//! * [`full`]: the full 6-DOF NMPC baselines of Table 3 and [`AnyController`], which runs any
+//!   [`ControllerMode`];
 //! * [`settings`], [`error`].
 #![deny(missing_docs)]
 
@@ -16,6 +18,7 @@ pub mod config;
 pub mod derivatives;
 pub mod envelope;
 pub mod error;
+pub mod full;
 pub mod ipopt;
 pub mod nmpc;
 pub mod orientation;
@@ -25,7 +28,8 @@ pub mod settings;
 
 pub use config::{Config, ExecutionMode};
 pub use error::{Error, Result};
-pub use nmpc::{Controller, ControllerSettings, StepInfo, flags};
+pub use full::{AnyController, ControllerMode, FullController};
+pub use nmpc::{Controller, ControllerSettings, StepInfo, flags, solver_options};
 pub use orientation::OrientationController;
 pub use problem::{Instance, Problem, Sphere};
 pub use reference::{Reference, SampledTrajectory};
