@@ -8,6 +8,10 @@ bash ci/install-deps.sh
 echo "== cargo fmt --check"
 cargo fmt --all --check
 
+echo "== lock files are current (workspace and the excluded fuzz crate)"
+cargo metadata --locked --format-version 1 > /dev/null
+(cd fuzz && cargo metadata --locked --format-version 1 > /dev/null)
+
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
