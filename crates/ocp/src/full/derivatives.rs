@@ -110,9 +110,7 @@ impl FullProblem {
         if self.layout.differential() {
             for kappa in 0..self.layout.k {
                 let (at, h, robot) = (self.step_vars(kappa), self.grid.h[kappa], &self.robot);
-                self.cache.step[kappa] = model::expand(&std::array::from_fn(|i| x[at + i]), |z| {
-                    model::step_outputs(robot, z, h)
-                });
+                self.cache.step[kappa] = model::step_expansion(robot, &std::array::from_fn(|i| x[at + i]), h);
             }
         }
         self.cache.x.copy_from_slice(x);

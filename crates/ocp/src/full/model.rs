@@ -14,9 +14,9 @@
 //! is a unit quaternion exactly; a norm constraint instead would duplicate what the dynamics
 //! already fix and break the constraint qualification).
 
-use nalgebra::{Quaternion, RealField, Vector3, Vector6, convert};
-use nmpc_kinematics::Robot;
-use num_dual::{Derivative, Dual2SVec64};
+use nalgebra::{Matrix6, Quaternion, RealField, Vector3, Vector6, convert};
+use nmpc_kinematics::{JOINTS, Robot};
+use num_dual::{Derivative, Dual2SVec64, DualSVec64};
 
 /// Number of pose outputs of a stage: tool point `p_e` (3), orientation `ξ = [η, ζ]` (4), wrist
 /// point `p_ζ` (3).
@@ -31,6 +31,10 @@ fn coords<T: RealField + Copy>(xi: &Quaternion<T>) -> [T; 4] {
     [xi.w, xi.i, xi.j, xi.k]
 }
 
+/// Offsets of the three RK4 nodes in units of `h`: `q` is linear in time, so the two middle
+/// stages share `q + h/2 u`.
+const NODES: [f64; 3] = [0.0, 0.5, 1.0];
+
 /// One RK4 step of eq. (4) over `h`: the `p_e` increment and the normalised `ξ_{κ+1}`.
 pub(crate) fn rk4_step<T: RealField + Copy>(
     robot: &Robot,
@@ -41,11 +45,18 @@ pub(crate) fn rk4_step<T: RealField + Copy>(
 ) -> (Vector3<T>, Quaternion<T>) {
     let mut v = [Vector3::zeros(); 3];
     let mut w = [Vector3::zeros(); 3];
-    for (s, c) in [0.0, 0.5, 1.0].into_iter().enumerate() {
+    for (s, c) in NODES.into_iter().enumerate() {
         let twist = robot.jacobian(&(q + u * convert::<f64, T>(c * h))) * u;
         v[s] = twist.fixed_rows::<3>(0).into_owned();
         w[s] = twist.fixed_rows::<3>(3).into_owned();
     }
+    let dp = (v[0] + v[1] * convert::<f64, T>(4.0) + v[2]) * convert::<f64, T>(h / 6.0);
+    (dp, rk4_quaternion(xi, &w, h))
+}
+
+/// The quaternion part of the step: classical RK4 of `ξ̇ = ½ [0, ω] ⊗ ξ` with `ω` at the three
+/// nodes, normalised.
+fn rk4_quaternion<T: RealField + Copy>(xi: &Quaternion<T>, w: &[Vector3<T>; 3], h: f64) -> Quaternion<T> {
     let half = convert::<f64, T>(0.5);
     let f = |w: &Vector3<T>, xi: &Quaternion<T>| Quaternion::from_imag(*w) * *xi * half;
     let (h2, h1, h6) = (
@@ -59,8 +70,46 @@ pub(crate) fn rk4_step<T: RealField + Copy>(
     let k3 = f(&w[1], &(*xi + k2 * h2));
     let k4 = f(&w[2], &(*xi + k3 * h1));
     let next = *xi + (k1 + k2 * two + k3 * two + k4) * h6;
-    let dp = (v[0] + v[1] * convert::<f64, T>(4.0) + v[2]) * h6;
-    (dp, next / next.norm())
+    next / next.norm()
+}
+
+/// The exact values, gradients and Hessians of [`step_outputs`] at `z = [ξ, q, u]`.
+///
+/// Forward-mode AD over the whole step would carry 16 × 16 Hessians through every operation of
+/// three Jacobians. Instead the step is split where its inputs are few: the Jacobian at each node
+/// `r = q + c h u` depends on 6 variables (AD in 6), the twist `J(r) u` follows from it by the
+/// product rule in `[q, u]` ([`node_twist`]), and the quaternion update depends on `ξ` and the
+/// three `ω` (AD in 13); the chain rule ([`compose`]) joins them.
+pub(crate) fn step_expansion(robot: &Robot, z: &[f64; STEP_INPUTS], h: f64) -> Expansion<STEP_INPUTS, STEP_OUTPUTS> {
+    let q: [f64; 6] = std::array::from_fn(|i| z[4 + i]);
+    let u: [f64; 6] = std::array::from_fn(|i| z[10 + i]);
+    // Inner map z -> [ξ, ω_0, ω_1, ω_2]; the p_e increment is linear in the node velocities.
+    let mut inner = Expansion::<STEP_INPUTS, 13>::zero();
+    let mut out = Expansion::<STEP_INPUTS, STEP_OUTPUTS>::zero();
+    for i in 0..4 {
+        inner.v[i] = z[i];
+        inner.d1[i][i] = 1.0;
+    }
+    for (s, c) in NODES.into_iter().enumerate() {
+        let twist = node_twist(robot, &q, &u, c * h);
+        let weight = [1.0, 4.0, 1.0][s] * h / 6.0;
+        for i in 0..3 {
+            add_row(&mut out, i, weight, &twist, i);
+            add_row(&mut inner, 4 + 3 * s + i, 1.0, &twist, 3 + i);
+        }
+    }
+    let outer = expand(&inner.v, |y| {
+        let xi = Quaternion::new(y[0], y[1], y[2], y[3]);
+        let w = std::array::from_fn(|s| Vector3::new(y[4 + 3 * s], y[5 + 3 * s], y[6 + 3 * s]));
+        coords(&rk4_quaternion(&xi, &w, h))
+    });
+    let next = compose(&inner, &outer);
+    for m in 0..4 {
+        out.v[3 + m] = next.v[m];
+        out.d1[3 + m] = next.d1[m];
+        out.d2[3 + m] = next.d2[m];
+    }
+    out
 }
 
 /// The outputs of one step as one array (`dp`, then `ξ_{κ+1}`).
@@ -104,6 +153,150 @@ pub(crate) fn stage_differential<T: RealField + Copy>(c: &Vector3<f64>, s: &[T; 
         s[1] - rc.y,
         s[2] - rc.z,
     ]
+}
+
+/// Number of the variables `[q, u]` of a node twist.
+const TWIST_INPUTS: usize = 12;
+
+/// The twist `J(r) u` at the node `r = q + c_h u` with its derivatives in `[q, u]`.
+///
+/// With `J`, `∂_a J` and `∂_ab J` at `r` (AD in the 6 variables of `r`), the product rule gives
+/// `∂t/∂q_a = ∂_a J u`, `∂t/∂u_a = J e_a + c_h ∂_a J u`, `∂²t/∂q_a∂q_b = ∂_ab J u`,
+/// `∂²t/∂q_a∂u_b = ∂_a J e_b + c_h ∂_ab J u` and
+/// `∂²t/∂u_a∂u_b = c_h (∂_a J e_b + ∂_b J e_a) + c_h² ∂_ab J u`.
+fn node_twist(robot: &Robot, q: &[f64; 6], u: &[f64; 6], c_h: f64) -> Expansion<TWIST_INPUTS, 6> {
+    let r: [f64; 6] = std::array::from_fn(|i| q[i] + c_h * u[i]);
+    let jac = jacobian_expansion(robot, &r);
+    // Entry (i, j) of J is jac row i + 6 j (column-major).
+    let at = |i: usize, j: usize| i + 6 * j;
+    let mut t = Expansion::<TWIST_INPUTS, 6>::zero();
+    for i in 0..6 {
+        let mut du = [0.0; 6];
+        let mut ddu = [[0.0; 6]; 6];
+        for j in 0..6 {
+            let e = at(i, j);
+            t.v[i] += jac.v[e] * u[j];
+            for a in 0..6 {
+                du[a] += jac.d1[e][a] * u[j];
+                for b in 0..6 {
+                    ddu[a][b] += jac.d2[e][a][b] * u[j];
+                }
+            }
+        }
+        for a in 0..6 {
+            t.d1[i][a] = du[a];
+            t.d1[i][6 + a] = jac.v[at(i, a)] + c_h * du[a];
+            for b in 0..6 {
+                let qu = jac.d1[at(i, b)][a] + c_h * ddu[a][b];
+                t.d2[i][a][b] = ddu[a][b];
+                t.d2[i][a][6 + b] = qu;
+                t.d2[i][6 + b][a] = qu;
+                t.d2[i][6 + a][6 + b] = c_h * (jac.d1[at(i, b)][a] + jac.d1[at(i, a)][b]) + c_h * c_h * ddu[a][b];
+            }
+        }
+    }
+    t
+}
+
+/// The geometric Jacobian `J(q)` and its derivatives `∂J/∂q_a` by the rotation rule.
+///
+/// With `z_j` the (signed) axis of joint `j`, `o_j` a point on it and `d_j = p_e - o_j`, column `j`
+/// is `[z_j × d_j; z_j]`. Joint `a` turns everything after it about `z_a`: `∂z_j/∂q_a = z_a × z_j`
+/// for `a < j` (0 otherwise), `∂d_j/∂q_a = z_a × d_j` for `a <= j` and `z_a × d_a` for `a > j`
+/// (`o_j` stays, `p_e` moves).
+fn jacobian_and_derivatives<T: RealField + Copy>(robot: &Robot, q: &Vector6<T>) -> (Matrix6<T>, [Matrix6<T>; 6]) {
+    let frames = robot.frames(q);
+    let p = (frames[JOINTS] * robot.tool().cast::<T>()).translation.vector;
+    let z: [Vector3<T>; 6] =
+        std::array::from_fn(|j| frames[j].rotation * Vector3::z() * convert::<f64, T>(robot.dh()[j].direction));
+    let d: [Vector3<T>; 6] = std::array::from_fn(|j| p - frames[j].translation.vector);
+    let mut jac = Matrix6::zeros();
+    let mut djac = [Matrix6::zeros(); 6];
+    for j in 0..JOINTS {
+        jac.fixed_view_mut::<3, 1>(0, j).copy_from(&z[j].cross(&d[j]));
+        jac.fixed_view_mut::<3, 1>(3, j).copy_from(&z[j]);
+        for (a, dj) in djac.iter_mut().enumerate() {
+            let dz = if a < j { z[a].cross(&z[j]) } else { Vector3::zeros() };
+            let dd = z[a].cross(if a <= j { &d[j] } else { &d[a] });
+            dj.fixed_view_mut::<3, 1>(0, j)
+                .copy_from(&(dz.cross(&d[j]) + z[j].cross(&dd)));
+            dj.fixed_view_mut::<3, 1>(3, j).copy_from(&dz);
+        }
+    }
+    (jac, djac)
+}
+
+/// `J`, `∂_a J` and `∂_ab J` at `r` (entry `(i, j)` of `J` is output `i + 6 j`): the second
+/// derivatives by first-order forward-mode AD over [`jacobian_and_derivatives`].
+fn jacobian_expansion(robot: &Robot, r: &[f64; 6]) -> Expansion<6, 36> {
+    let q = Vector6::from_fn(|i, _| DualSVec64::<6>::from_re(r[i]).derivative(i));
+    let (jac, djac) = jacobian_and_derivatives(robot, &q);
+    let mut e = Expansion::zero();
+    for n in 0..36 {
+        e.v[n] = jac[n].re;
+        for (a, dj) in djac.iter().enumerate() {
+            e.d1[n][a] = dj[n].re;
+            if let Derivative(Some(g)) = &dj[n].eps {
+                for b in 0..6 {
+                    e.d2[n][a][b] = g[b];
+                }
+            }
+        }
+    }
+    e
+}
+
+/// Adds `factor` times row `i` of a node twist (variables `[q, u]`) to row `m` of a step
+/// expansion (variables `[ξ, q, u]`).
+fn add_row<const O: usize>(
+    dst: &mut Expansion<STEP_INPUTS, O>,
+    m: usize,
+    factor: f64,
+    src: &Expansion<TWIST_INPUTS, 6>,
+    i: usize,
+) {
+    dst.v[m] += factor * src.v[i];
+    for a in 0..TWIST_INPUTS {
+        dst.d1[m][4 + a] += factor * src.d1[i][a];
+        for b in 0..TWIST_INPUTS {
+            dst.d2[m][4 + a][4 + b] += factor * src.d2[i][a][b];
+        }
+    }
+}
+
+/// The chain rule for `f(g(x))` from the expansions of `g` at `x` and of `f` at `g(x)`:
+/// `∇(f∘g) = ∇f G`, `∇²(f∘g) = Gᵀ ∇²f G + Σ_p ∂f/∂g_p ∇²g_p`.
+fn compose<const N: usize, const P: usize, const O: usize>(
+    inner: &Expansion<N, P>,
+    outer: &Expansion<P, O>,
+) -> Expansion<N, O> {
+    let mut e = Expansion::zero();
+    for m in 0..O {
+        e.v[m] = outer.v[m];
+        // (∇²f G) row p, column b.
+        let mut hg = [[0.0; N]; P];
+        for p in 0..P {
+            for r in 0..P {
+                let h = outer.d2[m][p][r];
+                if h != 0.0 {
+                    for b in 0..N {
+                        hg[p][b] += h * inner.d1[r][b];
+                    }
+                }
+            }
+        }
+        for p in 0..P {
+            let g = outer.d1[m][p];
+            for a in 0..N {
+                e.d1[m][a] += g * inner.d1[p][a];
+                let gpa = inner.d1[p][a];
+                for b in 0..N {
+                    e.d2[m][a][b] += g * inner.d2[p][a][b] + gpa * hg[p][b];
+                }
+            }
+        }
+    }
+    e
 }
 
 /// Values, gradients and Hessians of `O` outputs with respect to `N` inputs.
@@ -184,6 +377,33 @@ mod tests {
         );
         let angle = UnitQuaternion::new_unchecked(xi).angle_to(&pose.rotation);
         assert!(angle < 1e-7, "{angle}");
+    }
+
+    /// The split expansion of the step equals forward-mode AD over the whole step.
+    #[test]
+    fn step_expansion_matches_ad_over_the_whole_step() {
+        let robot = Robot::staubli_tx2_90();
+        for (n, h) in [0.01, 0.1].into_iter().enumerate() {
+            let xi = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -1.2, 0.7 + n as f64));
+            let mut z = [0.0; STEP_INPUTS];
+            z[..4].copy_from_slice(&[xi.w, xi.i, xi.j, xi.k]);
+            for i in 0..6 {
+                z[4 + i] = 0.4 * i as f64 - 1.1 + 0.3 * n as f64;
+                z[10 + i] = 1.7 - 0.6 * i as f64;
+            }
+            let fast = step_expansion(&robot, &z, h);
+            let ad = expand(&z, |z| step_outputs(&robot, z, h));
+            for m in 0..STEP_OUTPUTS {
+                assert!((fast.v[m] - ad.v[m]).abs() < 1e-14);
+                for a in 0..STEP_INPUTS {
+                    assert!((fast.d1[m][a] - ad.d1[m][a]).abs() < 1e-12, "d1 {m} {a}");
+                    for b in 0..STEP_INPUTS {
+                        let (f, d) = (fast.d2[m][a][b], ad.d2[m][a][b]);
+                        assert!((f - d).abs() < 1e-11 * d.abs().max(1.0), "d2 {m} {a} {b}: {f} vs {d}");
+                    }
+                }
+            }
+        }
     }
 
     /// The wrist point of the state `[p_e, ξ]` is the one of forward kinematics, and the
