@@ -102,8 +102,7 @@ impl FullProblem {
                 })
             } else {
                 let robot = &self.robot;
-                let e: Expansion<N, STAGE_OUTPUTS> =
-                    model::expand(&std::array::from_fn(|i| x[at + i]), |q| model::stage_direct(robot, q));
+                let e = model::stage_direct_expansion(robot, &std::array::from_fn(|i| x[at + i]));
                 pad(&e, n)
             };
         }

@@ -14,7 +14,7 @@
 //! is a unit quaternion exactly; a norm constraint instead would duplicate what the dynamics
 //! already fix and break the constraint qualification).
 
-use nalgebra::{Matrix6, Quaternion, RealField, Vector3, Vector6, convert};
+use nalgebra::{Matrix6, Point3, Quaternion, RealField, Vector3, Vector6, convert};
 use nmpc_kinematics::{JOINTS, Robot};
 use num_dual::{Derivative, Dual2SVec64, DualSVec64};
 
@@ -299,6 +299,55 @@ fn compose<const N: usize, const P: usize, const O: usize>(
     e
 }
 
+/// The exact values, gradients and Hessians of [`stage_direct`] at `q`: the gradients by the
+/// rotation rule (joint `a` turns `p_e` and, for `a < 3`, `p_ζ` about its axis `z_a` through
+/// `o_a`, and `ξ̇ = ½ [0, z_a] ⊗ ξ`), the Hessians by first-order AD in the 6 joints over them.
+pub(crate) fn stage_direct_expansion(robot: &Robot, q: &[f64; 6]) -> Expansion<6, STAGE_OUTPUTS> {
+    let q = Vector6::from_fn(|i, _| DualSVec64::<6>::from_re(q[i]).derivative(i));
+    let frames = robot.frames(&q);
+    let pose = frames[JOINTS] * robot.tool().cast();
+    let p = pose.translation.vector;
+    let xi = *pose.rotation.quaternion();
+    let d4 = DualSVec64::from_re(robot.dh()[3].d);
+    let wrist = (frames[3] * Point3::new(DualSVec64::from_re(0.0), DualSVec64::from_re(0.0), d4)).coords;
+    let half = DualSVec64::from_re(0.5);
+    let mut y = [DualSVec64::from_re(0.0); STAGE_OUTPUTS];
+    let mut g = [[DualSVec64::from_re(0.0); 6]; STAGE_OUTPUTS];
+    let xi_c = coords(&xi);
+    for i in 0..3 {
+        y[i] = p[i];
+        y[7 + i] = wrist[i];
+    }
+    y[3..7].copy_from_slice(&xi_c);
+    for a in 0..JOINTS {
+        let o = frames[a].translation.vector;
+        let z = frames[a].rotation * Vector3::z() * DualSVec64::from_re(robot.dh()[a].direction);
+        let dp = z.cross(&(p - o));
+        let dxi = coords(&(Quaternion::from_imag(z) * xi * half));
+        let dw = if a < 3 { z.cross(&(wrist - o)) } else { Vector3::zeros() };
+        for i in 0..3 {
+            g[i][a] = dp[i];
+            g[7 + i][a] = dw[i];
+        }
+        for i in 0..4 {
+            g[3 + i][a] = dxi[i];
+        }
+    }
+    let mut e = Expansion::zero();
+    for m in 0..STAGE_OUTPUTS {
+        e.v[m] = y[m].re;
+        for a in 0..6 {
+            e.d1[m][a] = g[m][a].re;
+            if let Derivative(Some(h)) = &g[m][a].eps {
+                for b in 0..6 {
+                    e.d2[m][a][b] = h[b];
+                }
+            }
+        }
+    }
+    e
+}
+
 /// Values, gradients and Hessians of `O` outputs with respect to `N` inputs.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Expansion<const N: usize, const O: usize> {
@@ -400,6 +449,26 @@ mod tests {
                     for b in 0..STEP_INPUTS {
                         let (f, d) = (fast.d2[m][a][b], ad.d2[m][a][b]);
                         assert!((f - d).abs() < 1e-11 * d.abs().max(1.0), "d2 {m} {a} {b}: {f} vs {d}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// The rotation-rule expansion of the direct stage equals second-order AD over it.
+    #[test]
+    fn direct_stage_expansion_matches_ad() {
+        let robot = Robot::staubli_tx2_90();
+        for n in 0..3 {
+            let q: [f64; 6] = std::array::from_fn(|i| 0.45 * i as f64 - 1.2 + 0.7 * n as f64);
+            let fast = stage_direct_expansion(&robot, &q);
+            let ad = expand(&q, |q| stage_direct(&robot, q));
+            for m in 0..STAGE_OUTPUTS {
+                assert!((fast.v[m] - ad.v[m]).abs() < 1e-14, "v {m}");
+                for a in 0..6 {
+                    assert!((fast.d1[m][a] - ad.d1[m][a]).abs() < 1e-13, "d1 {m} {a}");
+                    for b in 0..6 {
+                        assert!((fast.d2[m][a][b] - ad.d2[m][a][b]).abs() < 1e-12, "d2 {m} {a} {b}");
                     }
                 }
             }
