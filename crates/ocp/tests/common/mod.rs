@@ -5,6 +5,8 @@
 #![allow(dead_code)] // each test file uses a subset
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
+pub mod derivatives;
+
 use nalgebra::{Isometry3, Matrix3, Vector3, Vector6};
 use nmpc_kinematics::{JointLimits, Robot, orientation_error, pose_from_parts, same_hemisphere};
 use nmpc_ocp::ControllerSettings;
