@@ -128,12 +128,7 @@ impl Problem {
         self.derivatives_at(x);
         let (l, s) = (self.layout, &self.settings);
         let (g, w) = (&self.grid, s.weights);
-        let mut f = 0.0;
-        for kappa in 0..l.k {
-            let u = self.u_at(x, kappa as isize);
-            let du = u - self.u_at(x, kappa as isize - 1);
-            f += g.h[kappa] * w.mu_u * u.norm_squared() + w.mu_qdd * g.acc_weight[kappa] * du.norm_squared();
-        }
+        let mut f = self.input_cost().value(|kappa| self.u_at(x, kappa));
         for kappa in 1..=l.k {
             f += g.h[kappa - 1] * w.mu_p * (self.wrist(x, kappa) - self.data.reference[kappa - 1]).norm_squared();
             if l.has_slacks() {
@@ -152,17 +147,7 @@ impl Problem {
         let (l, s) = (self.layout, &self.settings);
         let (g, w) = (&self.grid, s.weights);
         grad.fill(0.0);
-        for kappa in 0..l.k {
-            let u = self.u_at(x, kappa as isize);
-            let du = u - self.u_at(x, kappa as isize - 1);
-            let w_a = 2.0 * w.mu_qdd * g.acc_weight[kappa];
-            for i in 0..M {
-                grad[l.u(kappa) + i] += 2.0 * g.h[kappa] * w.mu_u * u[i] + w_a * du[i];
-                if kappa >= 1 {
-                    grad[l.u(kappa - 1) + i] -= w_a * du[i];
-                }
-            }
-        }
+        self.input_cost().add_gradient(grad, |kappa| self.u_at(x, kappa));
         for kappa in 1..=l.k {
             let e = self.wrist(x, kappa) - self.data.reference[kappa - 1];
             let w_p = 2.0 * g.h[kappa - 1] * w.mu_p;
@@ -175,12 +160,6 @@ impl Problem {
                 for j in 0..M {
                     grad[l.q(kappa) + j] += w_p * e.dot(&d.d1[j]);
                 }
-            }
-            if l.has_slacks() {
-                grad[l.slack(kappa)] = s.sphere_penalty * g.h[kappa - 1] / s.dt;
-            }
-            if l.band_rows {
-                grad[l.band_slack(kappa)] = s.band_penalty * g.h[kappa - 1] / s.dt;
             }
         }
     }
@@ -320,20 +299,7 @@ impl Problem {
         let (l, s) = (self.layout, &self.settings);
         let (g, w) = (&self.grid, s.weights);
         // Cost: inputs and their differences.
-        for kappa in 0..l.k {
-            let next = if kappa + 1 < l.k { g.acc_weight[kappa + 1] } else { 0.0 };
-            for i in 0..M {
-                let diag = 2.0 * g.h[kappa] * w.mu_u + 2.0 * w.mu_qdd * (g.acc_weight[kappa] + next);
-                sink.add_sym(l.u(kappa) + i, l.u(kappa) + i, sigma * diag);
-                if kappa >= 1 {
-                    sink.add_sym(
-                        l.u(kappa) + i,
-                        l.u(kappa - 1) + i,
-                        -sigma * 2.0 * w.mu_qdd * g.acc_weight[kappa],
-                    );
-                }
-            }
-        }
+        self.input_cost().hessian_into(sigma, sink);
         // Cost and constraints on the wrist point of each stage: the cost (stages 1..k), the
         // barrier rows κ (coefficient 1) and κ + 1 (coefficient -β) of every sphere, the band.
         for kappa in 0..=l.k {
@@ -425,12 +391,91 @@ impl Problem {
 }
 
 impl Problem {
+    fn input_cost(&self) -> InputCost<'_> {
+        InputCost {
+            layout: &self.layout,
+            grid: &self.grid,
+            settings: &self.settings,
+        }
+    }
+
     /// The factor IPOPT's objective carries: a wrist-point error of 1 cm at one stage then has a
     /// gradient of 100. IPOPT's own gradient-based scaling is switched off (`nlp_scaling_method
     /// none`): it would shrink the whole objective by the largest gradient, which is the exact
     /// penalty's (1e9 unscaled), and the tracking terms would drown under the barrier term.
     pub fn cost_scale(&self) -> f64 {
         cost_scale(&self.settings)
+    }
+}
+
+/// The parts of the cost that the decomposed and the full OCP share:
+/// `Σ_{κ<k} h_κ μ_u |u_κ|² + μ_q̈ w_κ |u_κ − u_{κ−1}|²` (eq. (10a)), with `u_{−1}` from the
+/// instance (`u(κ)` returns `u_κ` for `κ >= -1`), and, for the gradient, the linear slack
+/// penalties `h_{κ−1}/dt (ρ_s s_κ + ρ_b b_κ)` (their values stay in each objective's stage loop,
+/// in its order of summation).
+pub(crate) struct InputCost<'a> {
+    pub layout: &'a Layout,
+    pub grid: &'a crate::problem::Grid,
+    pub settings: &'a crate::settings::OcpSettings,
+}
+
+impl InputCost<'_> {
+    /// The input terms' value.
+    pub fn value<const D: usize>(&self, u: impl Fn(isize) -> nalgebra::SVector<f64, D>) -> f64 {
+        let (l, g) = (self.layout, self.grid);
+        let w = self.settings.weights;
+        let mut f = 0.0;
+        for kappa in 0..l.k {
+            let u_k = u(kappa as isize);
+            let du = u_k - u(kappa as isize - 1);
+            f += g.h[kappa] * w.mu_u * u_k.norm_squared() + w.mu_qdd * g.acc_weight[kappa] * du.norm_squared();
+        }
+        f
+    }
+
+    /// Adds the gradient of the input terms into `grad` and writes that of the slack penalties.
+    pub fn add_gradient<const D: usize>(&self, grad: &mut [f64], u: impl Fn(isize) -> nalgebra::SVector<f64, D>) {
+        let (l, g, s) = (self.layout, self.grid, self.settings);
+        let w = s.weights;
+        for kappa in 0..l.k {
+            let u_k = u(kappa as isize);
+            let du = u_k - u(kappa as isize - 1);
+            let w_a = 2.0 * w.mu_qdd * g.acc_weight[kappa];
+            for i in 0..D {
+                grad[l.u(kappa) + i] += 2.0 * g.h[kappa] * w.mu_u * u_k[i] + w_a * du[i];
+                if kappa >= 1 {
+                    grad[l.u(kappa - 1) + i] -= w_a * du[i];
+                }
+            }
+        }
+        for kappa in 1..=l.k {
+            if l.has_slacks() {
+                grad[l.slack(kappa)] = s.sphere_penalty * g.h[kappa - 1] / s.dt;
+            }
+            if l.band_rows {
+                grad[l.band_slack(kappa)] = s.band_penalty * g.h[kappa - 1] / s.dt;
+            }
+        }
+    }
+
+    /// Emits `σ` times its Hessian (constant; lower triangle) into `sink`.
+    pub fn hessian_into(&self, sigma: f64, sink: &mut Sink<'_>) {
+        let (l, g) = (self.layout, self.grid);
+        let w = self.settings.weights;
+        for kappa in 0..l.k {
+            let next = if kappa + 1 < l.k { g.acc_weight[kappa + 1] } else { 0.0 };
+            for i in 0..l.m {
+                let diag = 2.0 * g.h[kappa] * w.mu_u + 2.0 * w.mu_qdd * (g.acc_weight[kappa] + next);
+                sink.add_sym(l.u(kappa) + i, l.u(kappa) + i, sigma * diag);
+                if kappa >= 1 {
+                    sink.add_sym(
+                        l.u(kappa) + i,
+                        l.u(kappa - 1) + i,
+                        -sigma * 2.0 * w.mu_qdd * g.acc_weight[kappa],
+                    );
+                }
+            }
+        }
     }
 }
 

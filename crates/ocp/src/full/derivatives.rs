@@ -14,7 +14,7 @@
 
 use super::model::{self, Expansion, STAGE_OUTPUTS, STEP_INPUTS, STEP_OUTPUTS};
 use super::problem::{FullProblem, N};
-use crate::derivatives::Sink;
+use crate::derivatives::{InputCost, Sink};
 use crate::problem::Layout;
 use nalgebra::{Vector3, Vector4, Vector6};
 
@@ -210,13 +210,8 @@ impl FullProblem {
     /// Objective at `x`.
     pub fn objective_at(&mut self, x: &[f64]) -> f64 {
         let (l, s) = (self.layout, &self.settings);
-        let (g, w) = (&self.grid, s.weights);
-        let mut f = 0.0;
-        for kappa in 0..l.k {
-            let u = self.u_at(x, kappa as isize);
-            let du = u - self.u_at(x, kappa as isize - 1);
-            f += g.h[kappa] * w.mu_u * u.norm_squared() + w.mu_qdd * g.acc_weight[kappa] * du.norm_squared();
-        }
+        let g = &self.grid;
+        let mut f = self.input_cost().value(|kappa| self.u_at(x, kappa));
         for kappa in 1..=l.k {
             f += self.stage_cost(&self.stage_values(x, kappa), kappa);
             if l.has_slacks() {
@@ -232,20 +227,9 @@ impl FullProblem {
     /// Gradient of the objective at `x`.
     pub fn gradient_at(&mut self, x: &[f64], grad: &mut [f64]) {
         self.expansions_at(x);
-        let (l, s) = (self.layout, &self.settings);
-        let (g, w) = (&self.grid, s.weights);
+        let l = self.layout;
         grad.fill(0.0);
-        for kappa in 0..l.k {
-            let u = self.u_at(x, kappa as isize);
-            let du = u - self.u_at(x, kappa as isize - 1);
-            let w_a = 2.0 * w.mu_qdd * g.acc_weight[kappa];
-            for i in 0..N {
-                grad[l.u(kappa) + i] += 2.0 * g.h[kappa] * w.mu_u * u[i] + w_a * du[i];
-                if kappa >= 1 {
-                    grad[l.u(kappa - 1) + i] -= w_a * du[i];
-                }
-            }
-        }
+        self.input_cost().add_gradient(grad, |kappa| self.u_at(x, kappa));
         let none = StageMultipliers {
             sigma: 1.0,
             sphere: &[],
@@ -257,12 +241,6 @@ impl FullProblem {
             let (at, n) = self.stage_vars(kappa);
             for a in 0..n {
                 grad[at + a] += (0..STAGE_OUTPUTS).map(|m| gy[m] * e.d1[m][a]).sum::<f64>();
-            }
-            if l.has_slacks() {
-                grad[l.slack(kappa)] = s.sphere_penalty * g.h[kappa - 1] / s.dt;
-            }
-            if l.band_rows {
-                grad[l.band_slack(kappa)] = s.band_penalty * g.h[kappa - 1] / s.dt;
             }
         }
     }
@@ -392,22 +370,8 @@ impl FullProblem {
     /// Emits `σ ∇²f + Σ λ_r ∇²g_r` at `x` (lower triangle) into `sink`, always in the same order.
     pub(crate) fn hessian_into(&mut self, x: &[f64], sigma: f64, lambda: &[f64], sink: &mut Sink<'_>) {
         self.expansions_at(x);
-        let (l, s) = (self.layout, &self.settings);
-        let (g, w) = (&self.grid, s.weights);
-        for kappa in 0..l.k {
-            let next = if kappa + 1 < l.k { g.acc_weight[kappa + 1] } else { 0.0 };
-            for i in 0..N {
-                let diag = 2.0 * g.h[kappa] * w.mu_u + 2.0 * w.mu_qdd * (g.acc_weight[kappa] + next);
-                sink.add_sym(l.u(kappa) + i, l.u(kappa) + i, sigma * diag);
-                if kappa >= 1 {
-                    sink.add_sym(
-                        l.u(kappa) + i,
-                        l.u(kappa - 1) + i,
-                        -sigma * 2.0 * w.mu_qdd * g.acc_weight[kappa],
-                    );
-                }
-            }
-        }
+        let l = self.layout;
+        self.input_cost().hessian_into(sigma, sink);
         let mut sphere = [0.0; 64];
         for kappa in 0..=l.k {
             let band = self.stage_multipliers(lambda, kappa, &mut sphere[..l.spheres]);
@@ -464,6 +428,14 @@ fn pad<const M: usize>(e: &Expansion<M, STAGE_OUTPUTS>, n: usize) -> Expansion<S
 }
 
 impl FullProblem {
+    fn input_cost(&self) -> InputCost<'_> {
+        InputCost {
+            layout: &self.layout,
+            grid: &self.grid,
+            settings: &self.settings,
+        }
+    }
+
     /// The factor IPOPT's objective carries, the decomposed OCP's ([`crate::Problem::cost_scale`]).
     pub fn cost_scale(&self) -> f64 {
         crate::derivatives::cost_scale(&self.settings)
