@@ -364,23 +364,15 @@ impl Problem {
         spheres: &[Sphere],
         band: (f64, f64),
     ) -> Result<()> {
-        let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
-        if !t0.is_finite() {
-            return Err(Error::NotFinite { what: "t0" });
-        }
-        if !finite3(q0) {
-            return Err(Error::NotFinite { what: "q0" });
-        }
-        if !u_prev.iter().all(finite3) {
-            return Err(Error::NotFinite { what: "previous input" });
-        }
-        if reference.len() != self.layout.k || !reference.iter().all(finite3) {
-            return Err(Error::NotFinite { what: "reference" });
-        }
-        if band.0.is_nan() || band.1.is_nan() {
-            return Err(Error::NotFinite { what: "height band" });
-        }
-        check_spheres(spheres, self.layout.spheres)?;
+        let reference_ok = reference.len() == self.layout.k && reference.iter().all(|p| finite(p.as_slice()));
+        check_instance(
+            t0,
+            q0.as_slice(),
+            [u_prev[0].as_slice(), u_prev[1].as_slice()],
+            reference_ok,
+            band,
+            (spheres, self.layout.spheres),
+        )?;
         let d = &mut self.data;
         d.t0 = t0;
         d.q0 = *q0;
@@ -796,6 +788,43 @@ pub(crate) fn pattern_of(recorded: &[(usize, usize)]) -> (Vec<(usize, usize)>, V
         })
         .collect();
     (pattern, slots)
+}
+
+/// Whether every value is finite.
+pub(crate) fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// The checks of an instance that the decomposed and the full OCP share, in this order: `t0`,
+/// `q0`, the previous inputs, the reference (`reference_ok`: its length and values), the band, the
+/// spheres against the slots.
+///
+/// # Errors
+/// [`Error::NotFinite`], [`Error::TooManyObstacles`], [`Error::InvalidObstacle`].
+pub(crate) fn check_instance(
+    t0: f64,
+    q0: &[f64],
+    u_prev: [&[f64]; 2],
+    reference_ok: bool,
+    band: (f64, f64),
+    (spheres, slots): (&[Sphere], usize),
+) -> Result<()> {
+    if !t0.is_finite() {
+        return Err(Error::NotFinite { what: "t0" });
+    }
+    if !finite(q0) {
+        return Err(Error::NotFinite { what: "q0" });
+    }
+    if !u_prev.iter().all(|u| finite(u)) {
+        return Err(Error::NotFinite { what: "previous input" });
+    }
+    if !reference_ok {
+        return Err(Error::NotFinite { what: "reference" });
+    }
+    if band.0.is_nan() || band.1.is_nan() {
+        return Err(Error::NotFinite { what: "height band" });
+    }
+    check_spheres(spheres, slots)
 }
 
 /// Checks an obstacle set against the number of slots.

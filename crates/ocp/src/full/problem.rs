@@ -28,7 +28,9 @@
 
 use crate::error::{Error, Result};
 use crate::ipopt::Point;
-use crate::problem::{Bounds, Grid, Layout, Sphere, check_spheres, elbow_interval, predict_spheres, shift_point_on};
+use crate::problem::{
+    Bounds, Grid, Layout, Sphere, check_instance, elbow_interval, finite, predict_spheres, shift_point_on,
+};
 use crate::settings::{Formulation, OcpSettings};
 use nalgebra::{Matrix4, UnitQuaternion, Vector3, Vector4, Vector6};
 use nmpc_kinematics::{JOINTS, Robot};
@@ -198,26 +200,18 @@ impl FullProblem {
         spheres: &[Sphere],
         band: (f64, f64),
     ) -> Result<()> {
-        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        if !t0.is_finite() {
-            return Err(Error::NotFinite { what: "t0" });
-        }
-        if !finite(q0.as_slice()) {
-            return Err(Error::NotFinite { what: "q0" });
-        }
-        if !u_prev.iter().all(|u| finite(u.as_slice())) {
-            return Err(Error::NotFinite { what: "previous input" });
-        }
-        let reference_ok = reference
-            .iter()
-            .all(|(p, r)| finite(p.as_slice()) && finite(r.coords.as_slice()));
-        if reference.len() != self.layout.k || !reference_ok {
-            return Err(Error::NotFinite { what: "reference" });
-        }
-        if band.0.is_nan() || band.1.is_nan() {
-            return Err(Error::NotFinite { what: "height band" });
-        }
-        check_spheres(spheres, self.layout.spheres)?;
+        let reference_ok = reference.len() == self.layout.k
+            && reference
+                .iter()
+                .all(|(p, r)| finite(p.as_slice()) && finite(r.coords.as_slice()));
+        check_instance(
+            t0,
+            q0.as_slice(),
+            [u_prev[0].as_slice(), u_prev[1].as_slice()],
+            reference_ok,
+            band,
+            (spheres, self.layout.spheres),
+        )?;
         let d = &mut self.data;
         d.t0 = t0;
         d.q0 = *q0;
