@@ -184,12 +184,7 @@ impl Problem {
             } else {
                 g[r..r + M].copy_from_slice(dq.as_slice());
             }
-            let (u1, u2) = (self.u_at(x, kappa as isize - 1), self.u_at(x, kappa as isize - 2));
-            let acc = (u - u1) * self.grid.acc[kappa];
-            let [j0, j1, j2] = self.grid.jerk[kappa];
-            let jerk = u * j0 + u1 * j1 + u2 * j2;
-            g[l.row_acceleration(kappa)..l.row_acceleration(kappa) + M].copy_from_slice(acc.as_slice());
-            g[l.row_jerk(kappa)..l.row_jerk(kappa) + M].copy_from_slice(jerk.as_slice());
+            input_rows(&l, &self.grid, kappa, |kappa| self.u_at(x, kappa), g);
         }
         for kappa in 1..=l.k {
             let beta = self.beta(kappa);
@@ -242,19 +237,7 @@ impl Problem {
                     }
                 }
             }
-            for i in 0..M {
-                let (ra, rj) = (l.row_acceleration(kappa) + i, l.row_jerk(kappa) + i);
-                let (a, [j0, j1, j2]) = (self.grid.acc[kappa], self.grid.jerk[kappa]);
-                sink.add(ra, l.u(kappa) + i, a);
-                sink.add(rj, l.u(kappa) + i, j0);
-                if kappa >= 1 {
-                    sink.add(ra, l.u(kappa - 1) + i, -a);
-                    sink.add(rj, l.u(kappa - 1) + i, j1);
-                }
-                if kappa >= 2 {
-                    sink.add(rj, l.u(kappa - 2) + i, j2);
-                }
-            }
+            input_rows_jacobian(&l, &self.grid, kappa, sink);
         }
         for kappa in 1..=l.k {
             let beta = self.beta(kappa);
@@ -405,6 +388,40 @@ impl Problem {
     /// penalty's (1e9 unscaled), and the tracking terms would drown under the barrier term.
     pub fn cost_scale(&self) -> f64 {
         cost_scale(&self.settings)
+    }
+}
+
+/// The acceleration and jerk rows of interval `κ` (the same in the decomposed and the full OCP):
+/// their values from `u_κ`, `u_{κ−1}`, `u_{κ−2}` (`u(κ)` for `κ >= -2`) into `g`.
+pub(crate) fn input_rows<const D: usize>(
+    l: &Layout,
+    grid: &crate::problem::Grid,
+    kappa: usize,
+    u: impl Fn(isize) -> nalgebra::SVector<f64, D>,
+    g: &mut [f64],
+) {
+    let (u0, u1, u2) = (u(kappa as isize), u(kappa as isize - 1), u(kappa as isize - 2));
+    let acc = (u0 - u1) * grid.acc[kappa];
+    let [j0, j1, j2] = grid.jerk[kappa];
+    let jerk = u0 * j0 + u1 * j1 + u2 * j2;
+    g[l.row_acceleration(kappa)..l.row_acceleration(kappa) + D].copy_from_slice(acc.as_slice());
+    g[l.row_jerk(kappa)..l.row_jerk(kappa) + D].copy_from_slice(jerk.as_slice());
+}
+
+/// The Jacobian entries of [`input_rows`] (constant) into `sink`.
+pub(crate) fn input_rows_jacobian(l: &Layout, grid: &crate::problem::Grid, kappa: usize, sink: &mut Sink<'_>) {
+    for i in 0..l.m {
+        let (ra, rj) = (l.row_acceleration(kappa) + i, l.row_jerk(kappa) + i);
+        let (a, [j0, j1, j2]) = (grid.acc[kappa], grid.jerk[kappa]);
+        sink.add(ra, l.u(kappa) + i, a);
+        sink.add(rj, l.u(kappa) + i, j0);
+        if kappa >= 1 {
+            sink.add(ra, l.u(kappa - 1) + i, -a);
+            sink.add(rj, l.u(kappa - 1) + i, j1);
+        }
+        if kappa >= 2 {
+            sink.add(rj, l.u(kappa - 2) + i, j2);
+        }
     }
 }
 

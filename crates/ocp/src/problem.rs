@@ -46,7 +46,7 @@
 use crate::error::{Error, Result};
 use crate::ipopt::{INFINITY, Point};
 use crate::settings::{Formulation, OcpSettings};
-use nalgebra::Vector3;
+use nalgebra::{SVector, Vector3};
 use nmpc_kinematics::{ARM_JOINTS, JointLimits, Robot, WristPointDerivatives};
 
 const M: usize = ARM_JOINTS;
@@ -365,14 +365,7 @@ impl Problem {
         band: (f64, f64),
     ) -> Result<()> {
         let reference_ok = reference.len() == self.layout.k && reference.iter().all(|p| finite(p.as_slice()));
-        check_instance(
-            t0,
-            q0.as_slice(),
-            [u_prev[0].as_slice(), u_prev[1].as_slice()],
-            reference_ok,
-            band,
-            (spheres, self.layout.spheres),
-        )?;
+        check_instance(t0, q0, u_prev, reference_ok, band, (spheres, self.layout.spheres))?;
         let d = &mut self.data;
         d.t0 = t0;
         d.q0 = *q0;
@@ -801,10 +794,10 @@ pub(crate) fn finite(v: &[f64]) -> bool {
 ///
 /// # Errors
 /// [`Error::NotFinite`], [`Error::TooManyObstacles`], [`Error::InvalidObstacle`].
-pub(crate) fn check_instance(
+pub(crate) fn check_instance<const D: usize>(
     t0: f64,
-    q0: &[f64],
-    u_prev: [&[f64]; 2],
+    q0: &SVector<f64, D>,
+    u_prev: &[SVector<f64, D>; 2],
     reference_ok: bool,
     band: (f64, f64),
     (spheres, slots): (&[Sphere], usize),
@@ -812,10 +805,10 @@ pub(crate) fn check_instance(
     if !t0.is_finite() {
         return Err(Error::NotFinite { what: "t0" });
     }
-    if !finite(q0) {
+    if !finite(q0.as_slice()) {
         return Err(Error::NotFinite { what: "q0" });
     }
-    if !u_prev.iter().all(|u| finite(u)) {
+    if !u_prev.iter().all(|u| finite(u.as_slice())) {
         return Err(Error::NotFinite { what: "previous input" });
     }
     if !reference_ok {

@@ -14,7 +14,7 @@
 
 use super::model::{self, Expansion, STAGE_OUTPUTS, STEP_INPUTS, STEP_OUTPUTS};
 use super::problem::{FullProblem, N};
-use crate::derivatives::{InputCost, Sink};
+use crate::derivatives::{InputCost, Sink, input_rows, input_rows_jacobian};
 use crate::problem::Layout;
 use nalgebra::{Vector3, Vector4, Vector6};
 
@@ -269,12 +269,7 @@ impl FullProblem {
             } else {
                 gv[r..r + N].copy_from_slice(dq.as_slice());
             }
-            let (u1, u2) = (self.u_at(x, kappa as isize - 1), self.u_at(x, kappa as isize - 2));
-            let acc = (u - u1) * self.grid.acc[kappa];
-            let [j0, j1, j2] = self.grid.jerk[kappa];
-            let jerk = u * j0 + u1 * j1 + u2 * j2;
-            gv[l.row_acceleration(kappa)..l.row_acceleration(kappa) + N].copy_from_slice(acc.as_slice());
-            gv[l.row_jerk(kappa)..l.row_jerk(kappa) + N].copy_from_slice(jerk.as_slice());
+            input_rows(&l, &self.grid, kappa, |kappa| self.u_at(x, kappa), gv);
         }
         for kappa in 1..=l.k {
             let beta = self.beta(kappa);
@@ -323,19 +318,7 @@ impl FullProblem {
                     }
                 }
             }
-            for i in 0..N {
-                let (ra, rj) = (l.row_acceleration(kappa) + i, l.row_jerk(kappa) + i);
-                let (a, [j0, j1, j2]) = (self.grid.acc[kappa], self.grid.jerk[kappa]);
-                sink.add(ra, l.u(kappa) + i, a);
-                sink.add(rj, l.u(kappa) + i, j0);
-                if kappa >= 1 {
-                    sink.add(ra, l.u(kappa - 1) + i, -a);
-                    sink.add(rj, l.u(kappa - 1) + i, j1);
-                }
-                if kappa >= 2 {
-                    sink.add(rj, l.u(kappa - 2) + i, j2);
-                }
-            }
+            input_rows_jacobian(&l, &self.grid, kappa, sink);
         }
         for kappa in 1..=l.k {
             let beta = self.beta(kappa);

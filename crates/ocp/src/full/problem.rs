@@ -204,14 +204,7 @@ impl FullProblem {
             && reference
                 .iter()
                 .all(|(p, r)| finite(p.as_slice()) && finite(r.coords.as_slice()));
-        check_instance(
-            t0,
-            q0.as_slice(),
-            [u_prev[0].as_slice(), u_prev[1].as_slice()],
-            reference_ok,
-            band,
-            (spheres, self.layout.spheres),
-        )?;
+        check_instance(t0, q0, u_prev, reference_ok, band, (spheres, self.layout.spheres))?;
         let d = &mut self.data;
         d.t0 = t0;
         d.q0 = *q0;
