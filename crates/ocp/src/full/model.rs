@@ -54,9 +54,9 @@ pub(crate) fn rk4_step<T: RealField + Copy>(
     (dp, rk4_quaternion(xi, &w, h))
 }
 
-/// The quaternion part of the step: classical RK4 of `ξ̇ = ½ [0, ω] ⊗ ξ` with `ω` at the three
-/// nodes, normalised.
-fn rk4_quaternion<T: RealField + Copy>(xi: &Quaternion<T>, w: &[Vector3<T>; 3], h: f64) -> Quaternion<T> {
+/// Classical RK4 of `ξ̇ = ½ [0, ω] ⊗ ξ` over `h` with `ω` at the three nodes, before the
+/// normalisation: linear in `ξ`.
+fn rk4_quaternion_linear<T: RealField + Copy>(xi: &Quaternion<T>, w: &[Vector3<T>; 3], h: f64) -> Quaternion<T> {
     let half = convert::<f64, T>(0.5);
     let f = |w: &Vector3<T>, xi: &Quaternion<T>| Quaternion::from_imag(*w) * *xi * half;
     let (h2, h1, h6) = (
@@ -69,17 +69,67 @@ fn rk4_quaternion<T: RealField + Copy>(xi: &Quaternion<T>, w: &[Vector3<T>; 3], 
     let k2 = f(&w[1], &(*xi + k1 * h2));
     let k3 = f(&w[1], &(*xi + k2 * h2));
     let k4 = f(&w[2], &(*xi + k3 * h1));
-    let next = *xi + (k1 + k2 * two + k3 * two + k4) * h6;
+    *xi + (k1 + k2 * two + k3 * two + k4) * h6
+}
+
+/// The quaternion part of the step: [`rk4_quaternion_linear`], normalised.
+fn rk4_quaternion<T: RealField + Copy>(xi: &Quaternion<T>, w: &[Vector3<T>; 3], h: f64) -> Quaternion<T> {
+    let next = rk4_quaternion_linear(xi, w, h);
     next / next.norm()
+}
+
+/// The expansion of [`rk4_quaternion_linear`] in `[ξ, ω_0, ω_1, ω_2]` (13 variables). It is
+/// linear in `ξ`: the `ω` block by second-order AD in the 9 rates at the given `ξ`, the `ξ`
+/// columns and the mixed block by first-order AD in the rates at the four unit quaternions
+/// `e_i` (`∂n/∂ξ_i = n(e_i, ω)`), and no `ξ ξ` block.
+fn linear_update_expansion(y: &[f64; 13], h: f64) -> Expansion<13, 4> {
+    let w0: [f64; 9] = std::array::from_fn(|a| y[4 + a]);
+    let in_w = expand(&w0, |w| {
+        let c = |v: f64| Dual2SVec64::<9>::from_re(v);
+        let xi = Quaternion::new(c(y[0]), c(y[1]), c(y[2]), c(y[3]));
+        let w = std::array::from_fn(|s| Vector3::new(w[3 * s], w[3 * s + 1], w[3 * s + 2]));
+        coords(&rk4_quaternion_linear(&xi, &w, h))
+    });
+    let mut e = Expansion::zero();
+    for m in 0..4 {
+        e.v[m] = in_w.v[m];
+        for a in 0..9 {
+            e.d1[m][4 + a] = in_w.d1[m][a];
+            for b in 0..9 {
+                e.d2[m][4 + a][4 + b] = in_w.d2[m][a][b];
+            }
+        }
+    }
+    let w: [Vector3<DualSVec64<9>>; 3] =
+        std::array::from_fn(|s| Vector3::from_fn(|c, _| DualSVec64::from_re(w0[3 * s + c]).derivative(3 * s + c)));
+    for i in 0..4 {
+        let unit: [DualSVec64<9>; 4] = std::array::from_fn(|j| DualSVec64::from_re(if i == j { 1.0 } else { 0.0 }));
+        let n = coords(&rk4_quaternion_linear(
+            &Quaternion::new(unit[0], unit[1], unit[2], unit[3]),
+            &w,
+            h,
+        ));
+        for m in 0..4 {
+            e.d1[m][i] = n[m].re;
+            if let Derivative(Some(g)) = &n[m].eps {
+                for a in 0..9 {
+                    e.d2[m][i][4 + a] = g[a];
+                    e.d2[m][4 + a][i] = g[a];
+                }
+            }
+        }
+    }
+    e
 }
 
 /// The exact values, gradients and Hessians of [`step_outputs`] at `z = [ξ, q, u]`.
 ///
 /// Forward-mode AD over the whole step would carry 16 × 16 Hessians through every operation of
 /// three Jacobians. Instead the step is split where its inputs are few: the Jacobian at each node
-/// `r = q + c h u` depends on 6 variables (AD in 6), the twist `J(r) u` follows from it by the
-/// product rule in `[q, u]` ([`node_twist`]), and the quaternion update depends on `ξ` and the
-/// three `ω` (AD in 13); the chain rule ([`compose`]) joins them.
+/// `r = q + c h u` depends on 6 variables ([`jacobian_expansion`]), the twist `J(r) u` follows
+/// from it by the product rule in `[q, u]` ([`node_twist`]), the quaternion update depends on `ξ`
+/// (linearly) and the three `ω` ([`linear_update_expansion`]), then the normalisation (4
+/// variables); the chain rule ([`compose`]) joins them.
 pub(crate) fn step_expansion(robot: &Robot, z: &[f64; STEP_INPUTS], h: f64) -> Expansion<STEP_INPUTS, STEP_OUTPUTS> {
     let q: [f64; 6] = std::array::from_fn(|i| z[4 + i]);
     let u: [f64; 6] = std::array::from_fn(|i| z[10 + i]);
@@ -98,12 +148,12 @@ pub(crate) fn step_expansion(robot: &Robot, z: &[f64; STEP_INPUTS], h: f64) -> E
             add_row(&mut inner, 4 + 3 * s + i, 1.0, &twist, 3 + i);
         }
     }
-    let outer = expand(&inner.v, |y| {
-        let xi = Quaternion::new(y[0], y[1], y[2], y[3]);
-        let w = std::array::from_fn(|s| Vector3::new(y[4 + 3 * s], y[5 + 3 * s], y[6 + 3 * s]));
-        coords(&rk4_quaternion(&xi, &w, h))
+    let linear = linear_update_expansion(&inner.v, h);
+    let normalised = expand(&linear.v, |n| {
+        let n = Quaternion::new(n[0], n[1], n[2], n[3]);
+        coords(&(n / n.norm()))
     });
-    let next = compose(&inner, &outer);
+    let next = compose(&inner, &compose(&linear, &normalised));
     for m in 0..4 {
         out.v[3 + m] = next.v[m];
         out.d1[3 + m] = next.d1[m];
