@@ -11,6 +11,7 @@
 //! # ... or the robot file's keys inline: name = "...", [robot.tool], [[robot.joints]], ...
 //!
 //! [controller]                # nmpc::ControllerSettings without ocp and planner
+//! nmpc = "decomposed"         # or "full" (ControllerMode; see below); default decomposed
 //! cycle = 0.004
 //! control_horizon = 0.040
 //! orientation_gain = [20.0, 20.0, 20.0]
@@ -45,8 +46,17 @@
 //!
 //! The full list of keys, with units and defaults, is the field documentation of
 //! [`ControllerSettings`], [`OcpSettings`] and [`nmpc_planner::Settings`].
+//!
+//! `controller.nmpc` is the [`ControllerMode`]: `"decomposed"` (the paper's method) or `"full"`
+//! (the full 6-DOF baseline, whose `ocp.formulation` picks the paper's full system,
+//! `"differential"`, or the direct one). Only [`AnyController`](crate::AnyController) runs both,
+//! so only the `*_with_mode` readers accept `"full"` ([`Config::from_table_with_mode`], used by
+//! the simulator). [`Config`] itself, and with it the C ABI, builds the decomposed
+//! [`crate::Controller`]: its readers accept `nmpc = "decomposed"` and refuse `"full"` with an
+//! error, rather than run another controller than the file asks for.
 
 use crate::error::{Error, Result};
+use crate::full::ControllerMode;
 use crate::nmpc::ControllerSettings;
 use crate::settings::OcpSettings;
 use nmpc_kinematics::{Robot, RobotSpec};
@@ -129,12 +139,51 @@ impl Config {
         })
     }
 
-    /// Builds a configuration from an already parsed table, e.g. the configuration part of a
-    /// simulator scenario; relative file names resolve against `dir`.
+    /// Builds a configuration from an already parsed table; relative file names resolve
+    /// against `dir`.
+    ///
+    /// # Errors
+    /// As [`Config::from_toml`], and [`Error::Config`] naming `controller.nmpc` when it asks for
+    /// the full controller, which [`Config`] does not build ([`Config::from_table_with_mode`]).
+    pub fn from_table(table: toml::Table, dir: &Path) -> Result<Self> {
+        let (config, mode) = Self::from_table_with_mode(table, dir)?;
+        match mode {
+            ControllerMode::Decomposed => Ok(config),
+            ControllerMode::Full => Err(Error::Config(
+                "controller.nmpc = \"full\": this reader builds the decomposed controller; the full \
+                 one runs through AnyController (the simulator, the benchmarks)"
+                    .into(),
+            )),
+        }
+    }
+
+    /// Parses configuration text with any `controller.nmpc`; relative file names resolve against
+    /// `dir`. Returns the configuration and the mode, for
+    /// [`AnyController::new`](crate::AnyController::new).
     ///
     /// # Errors
     /// As [`Config::from_toml`].
-    pub fn from_table(table: toml::Table, dir: &Path) -> Result<Self> {
+    pub fn from_toml_with_mode(text: &str, dir: &Path) -> Result<(Self, ControllerMode)> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| Error::Config(e.to_string()))?;
+        Self::from_table_with_mode(table, dir)
+    }
+
+    /// Builds a configuration from an already parsed table with any `controller.nmpc`, e.g. the
+    /// configuration part of a simulator scenario; relative file names resolve against `dir`.
+    /// Returns the configuration and the mode.
+    ///
+    /// # Errors
+    /// As [`Config::from_toml`].
+    pub fn from_table_with_mode(mut table: toml::Table, dir: &Path) -> Result<(Self, ControllerMode)> {
+        let mode = match table.get_mut("controller") {
+            Some(toml::Value::Table(controller)) => match controller.remove("nmpc") {
+                None => ControllerMode::default(),
+                Some(value) => value
+                    .try_into()
+                    .map_err(|e: toml::de::Error| Error::Config(format!("controller.nmpc: {}", e.message())))?,
+            },
+            _ => ControllerMode::default(),
+        };
         let file: ConfigFile = table
             .try_into()
             .map_err(|e: toml::de::Error| Error::Config(e.to_string()))?;
@@ -147,11 +196,12 @@ impl Config {
         controller.planner = file.planner;
         controller.validate()?;
         controller.planner.validate()?;
-        Ok(Self {
+        let config = Self {
             robot,
             controller,
             mode: file.mode,
-        })
+        };
+        Ok((config, mode))
     }
 }
 
@@ -225,6 +275,35 @@ mod tests {
     }
 
     #[test]
+    fn controller_mode_is_read_by_the_mode_readers_only() {
+        let dir = Path::new(".");
+        let (config, mode) = Config::from_toml_with_mode("", dir).unwrap();
+        assert_eq!(
+            (mode, config.controller),
+            (ControllerMode::Decomposed, ControllerSettings::default())
+        );
+        let text = "[controller]\nnmpc = \"full\"\ncycle = 0.002\n[ocp]\nformulation = \"direct\"";
+        let (config, mode) = Config::from_toml_with_mode(text, dir).unwrap();
+        assert_eq!(mode, ControllerMode::Full);
+        assert_eq!(
+            config.controller.cycle, 0.002,
+            "the other [controller] keys are still read"
+        );
+        assert_eq!(config.controller.ocp.formulation, Formulation::Direct);
+        let message = Config::from_toml(text, dir).unwrap_err().to_string();
+        assert!(
+            message.contains("controller.nmpc") && message.contains("AnyController"),
+            "{message}"
+        );
+        let decomposed = Config::from_toml("[controller]\nnmpc = \"decomposed\"", dir).unwrap();
+        assert_eq!(decomposed.controller, ControllerSettings::default());
+        let message = Config::from_toml_with_mode("[controller]\nnmpc = 1", dir)
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("controller.nmpc"), "{message}");
+    }
+
+    #[test]
     fn robot_from_a_file_and_inline() {
         let robots = Path::new(env!("CARGO_MANIFEST_DIR")).join("../kinematics/robots");
         let from_file = Config::from_toml("[robot]\nfile = \"staubli_tx2_90.toml\"", &robots).unwrap();
@@ -257,6 +336,8 @@ mod tests {
             ("[planner]\nsample_period = 0.0", "sample_period"),
             ("[robot]\nfile = \"/dev/zero\"", "longer than"),
             ("[ocp.weights]\nmu_p = -1.0", "ocp.weights.mu_p"),
+            ("[controller]\nnmpc = \"partial\"", "controller.nmpc"),
+            ("[controller]\nnmpc = \"full\"", "controller.nmpc"),
         ];
         for (text, field) in cases {
             let message = Config::from_toml(text, Path::new(".")).unwrap_err().to_string();
