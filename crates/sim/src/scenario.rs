@@ -46,6 +46,9 @@
 //! # Controller overrides: exactly the tables of nmpc_ocp::config ([robot], [controller],
 //! # [ocp], [ocp.weights], [planner], mode), or `config = "file.toml"` (relative to this file).
 //! [controller]
+//! nmpc = "decomposed"                         # or "full": the full 6-DOF baseline, with
+//! #                                           # [ocp] formulation = "differential" (the paper's
+//! #                                           # full system) or "direct"; default decomposed
 //! control_horizon = 0.040
 //! ```
 //!
@@ -59,7 +62,7 @@ use crate::noise::NoiseSettings;
 use crate::servo::Servo;
 use nalgebra::{Isometry3, Matrix3, Vector3, Vector6};
 use nmpc_kinematics::pose_from_parts;
-use nmpc_ocp::{Config, ControllerSettings};
+use nmpc_ocp::{Config, ControllerMode, ControllerSettings};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -125,6 +128,8 @@ pub struct Scenario {
     pub source: String,
     /// Robot and controller settings.
     pub config: Config,
+    /// Which NMPC drives the arm (`controller.nmpc`).
+    pub controller_mode: ControllerMode,
     /// Start configuration of the arm, at rest.
     pub start: Vector6<f64>,
     /// The goal.
@@ -385,10 +390,11 @@ impl Scenario {
                 ));
             }
         }
-        let config = Config::from_table(config_table, dir).map_err(|source| Error::Controller {
-            file: file_name.clone(),
-            source,
-        })?;
+        let (config, controller_mode) =
+            Config::from_table_with_mode(config_table, dir).map_err(|source| Error::Controller {
+                file: file_name.clone(),
+                source,
+            })?;
 
         if file.name.is_empty()
             || !file
@@ -555,6 +561,7 @@ impl Scenario {
             description: file.description.trim().to_string(),
             source: source.to_string(),
             config,
+            controller_mode,
             start,
             goal,
             end_time: file.end_time,
@@ -608,6 +615,7 @@ mod tests {
         assert_eq!(s.config.controller.solve_deadline, f64::INFINITY);
         assert_eq!(s.config.controller.cycle, 0.004);
         assert_eq!(s.goal.position_tolerance, 1e-3);
+        assert_eq!(s.controller_mode, ControllerMode::Decomposed);
         let tool = s.config.robot.forward(&s.start).translation.vector;
         assert!((tool - Vector3::new(0.110, -0.350, -0.405)).norm() < 1e-9);
     }
@@ -618,6 +626,7 @@ mod tests {
             "{MINIMAL}\n{}",
             r#"
             [controller]
+            nmpc = "full"
             solve_deadline = 0.02
             control_horizon = 0.02
             [ocp.weights]
@@ -640,6 +649,7 @@ mod tests {
             "#
         );
         let s = parse(&text).unwrap();
+        assert_eq!(s.controller_mode, ControllerMode::Full);
         assert_eq!(s.config.controller.solve_deadline, 0.02);
         assert_eq!(s.config.controller.control_horizon, 0.02);
         assert_eq!(s.config.controller.ocp.weights.mu_u, 2e4);
@@ -684,6 +694,7 @@ mod tests {
             ("[simulation]\nobstacle_update = \"once\"", "obstacle_update"),
             ("[ocp]\nintervalls = 3", "intervalls"),
             ("[controller]\ncycle = -1.0", "controller.cycle"),
+            ("[controller]\nnmpc = \"both\"", "controller.nmpc"),
             ("end_time = 0.2", "end_time"),
         ];
         for (extra, field) in cases {
