@@ -1,5 +1,6 @@
 //! Closed-loop simulator of a joint-position-controlled 6R arm driven by the decomposed NMPC
-//! (`nmpc-ocp`), and the paper's evaluation (Reinhold, Baumann, Meurer 2023, Sections 4.2–4.4).
+//! (`nmpc-ocp`) or a full 6-DOF baseline, and the paper's evaluation (Reinhold, Baumann, Meurer
+//! 2023, Sections 4.2–4.4).
 //!
 //! * [`scenario`]: the scenario file (start, goal, timing, obstacles, band, servo, noise,
 //!   controller overrides);
@@ -9,6 +10,7 @@
 //! * [`trace`]: the derived time series (errors, clearances) and its CSV;
 //! * [`metrics`]: the metrics of a run and its verdict;
 //! * [`plots`]: the paper-style figures (SVG and PNG);
+//! * [`comparison`]: one scenario run by the decomposed and both full controllers (issue 7);
 //! * [`report`]: the one-page HTML report and the metrics tables;
 //! * [`error`].
 //!
@@ -22,6 +24,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod comparison;
 pub mod error;
 pub mod metrics;
 pub mod noise;
@@ -32,6 +35,7 @@ pub mod servo;
 pub mod simulation;
 pub mod trace;
 
+pub use comparison::{Comparison, Contender};
 pub use error::{Error, Result};
 pub use metrics::Metrics;
 pub use scenario::{Obstacle, Scenario};

@@ -5,17 +5,26 @@
 //! nmpc-eval                      # every scenario in ./scenarios
 //! nmpc-eval FILE_OR_FOLDER ...   # these scenario files, or every *.toml in these folders
 //!           --out DIR            # output folder, default target/evaluation
+//!           --compare A,B        # scenarios also run by both full controllers, default
+//!                                # 4.2-tracking
+//!           --compare-direct C,D # scenarios also run by the direct full controller only
+//!                                # (the paper's full one takes seconds per solve with
+//!                                # obstacles), default 4.3a-fixed-obstacles-lower-bound
+//!           --no-comparison      # none
 //! ```
 //!
 //! Exit status: 0 when every scenario passes, 1 when one collides, breaks a constraint or misses
-//! its goal, 2 when a scenario cannot be read or run.
+//! its goal, 2 when a scenario cannot be read or run (also by a full controller of the
+//! comparison). The comparison's verdicts are informative and do not change the status.
 
 use clap::Parser;
+use nmpc_sim::comparison::{self, Comparison, Contender};
 use nmpc_sim::{Evaluation, Scenario, report};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Runs scenarios of the decomposed NMPC in the closed-loop simulator and writes the report.
+/// Runs scenarios of the decomposed NMPC in the closed-loop simulator, compares the tracking of
+/// the full 6-DOF baselines on some of them, and writes the report.
 #[derive(Parser)]
 #[command(version, about)]
 struct Args {
@@ -24,6 +33,16 @@ struct Args {
     /// Output folder of the CSV files, figures and report.
     #[arg(long, default_value = "target/evaluation")]
     out: PathBuf,
+    /// Scenarios (by name, among those run) that the full controllers run too.
+    #[arg(long, value_delimiter = ',', default_values = comparison::DEFAULT_SCENARIOS)]
+    compare: Vec<String>,
+    /// Scenarios (by name, among those run) that the direct full controller runs too, but not
+    /// the paper's full formulation (seconds per solve with obstacles).
+    #[arg(long, value_delimiter = ',', default_values = comparison::DEFAULT_DIRECT_SCENARIOS)]
+    compare_direct: Vec<String>,
+    /// Runs no comparison.
+    #[arg(long, conflicts_with_all = ["compare", "compare_direct"])]
+    no_comparison: bool,
 }
 
 fn main() -> ExitCode {
@@ -71,11 +90,55 @@ fn main() -> ExitCode {
             }
         }
     }
+    let mut selected: Vec<(&String, &[Contender])> = Vec::new();
+    if !args.no_comparison {
+        let direct: &[Contender] = &[Contender::Decomposed, Contender::FullDirect];
+        selected.extend(args.compare.iter().map(|n| (n, &Contender::ALL[..])));
+        selected.extend(
+            args.compare_direct
+                .iter()
+                .filter(|n| !args.compare.contains(n))
+                .map(|n| (n, direct)),
+        );
+    }
+    let mut comparisons = Vec::new();
+    for (name, contenders) in selected {
+        let Some(done) = evaluations.iter().find(|e| &e.scenario.name == name) else {
+            println!("comparison: {name} is not among the scenarios run, skipped");
+            continue;
+        };
+        let run = Comparison::run(&done.scenario, Some(done), contenders, |k, e| match e {
+            None => {
+                print!("[comparison] {name}, {} ... ", k.label());
+                let _ = std::io::Write::flush(&mut std::io::stdout());
+            }
+            Some(e) => println!(
+                "{} ({} solves, {:.2} s)",
+                if e.metrics.passed() { "pass" } else { "FAIL" },
+                e.metrics.solves.count,
+                e.trace.run.wall_seconds
+            ),
+        });
+        match run {
+            Ok(c) => comparisons.push(c),
+            Err(e) => {
+                println!("error");
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
     let command: Vec<String> = std::iter::once("nmpc-eval".to_string())
         .chain(std::env::args().skip(1))
         .collect();
     println!("\n{}", report::text_summary(&evaluations));
-    let index = match report::write(&args.out, &evaluations, &command.join(" ")) {
+    if !comparisons.is_empty() {
+        println!(
+            "Tracking comparison (informative; solve times of this run):\n\n{}",
+            comparison::markdown_table(&comparisons)
+        );
+    }
+    let index = match report::write(&args.out, &evaluations, &comparisons, &command.join(" ")) {
         Ok(index) => index,
         Err(e) => {
             eprintln!("error: {e}");

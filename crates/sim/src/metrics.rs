@@ -16,7 +16,7 @@
 //!   A violation needs to exceed [`GEOMETRY_TOLERANCE`] (geometry) or the relative
 //!   [`LIMIT_TOLERANCE`] (rates): below that it is rounding.
 //! * Arrival: the first time after which the tool stays within the goal's tolerances to the end.
-//! * Solves: OCP solve wall time, mean, σ, p99 (nearest rank) and maximum, and the solves longer
+//! * Solves: OCP solve wall time, mean, σ, median and p99 (nearest rank) and maximum, and the solves longer
 //!   than the deadline: the controller's `solve_deadline` when finite, else the scenario's
 //!   `report_deadline` (default 30 ms, the controller's default budget).
 //!
@@ -84,6 +84,8 @@ pub struct SolveStats {
     pub mean: f64,
     /// Standard deviation, s.
     pub std_dev: f64,
+    /// Median (nearest rank), s.
+    pub median: f64,
     /// 99th percentile (nearest rank), s.
     pub p99: f64,
     /// Maximum, s.
@@ -308,13 +310,14 @@ fn solve_stats(scenario: &Scenario, trace: &Trace) -> SolveStats {
     seconds.sort_by(f64::total_cmp);
     let mean = seconds.iter().sum::<f64>() / n;
     let std_dev = (seconds.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / n).sqrt();
-    let rank = ((0.99 * n).ceil() as usize).clamp(1, solves.len()) - 1;
+    let rank = |p: f64| ((p * n).ceil() as usize).clamp(1, solves.len()) - 1;
     SolveStats {
         count: solves.len(),
         failed: solves.iter().filter(|s| !s.info.solved).count(),
         mean,
         std_dev,
-        p99: seconds[rank],
+        median: seconds[rank(0.5)],
+        p99: seconds[rank(0.99)],
         max: seconds[seconds.len() - 1],
         deadline,
         misses: solves

@@ -8,12 +8,15 @@
 //!   spheres and their safety circles;
 //! * [`scenario_xy`]: the same for one scenario, with the wrist path and, for moving spheres,
 //!   where they are at the end;
-//! * [`solve_times`]: a histogram of the OCP solve times per scenario.
+//! * [`solve_times`]: a histogram of the OCP solve times per scenario;
+//! * [`comparison`]: the tracking errors of the decomposed and both full controllers, one row
+//!   per compared scenario.
 //!
 //! Text is drawn with the DejaVu Sans font embedded in the binary (`dejavu` crate, through
 //! plotters' `ab_glyph` backend), so no system font library is needed.
 
 use crate::Evaluation;
+use crate::comparison::Comparison;
 use crate::error::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -516,6 +519,77 @@ fn draw_solve_times<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, evaluatio
                 c.mix(0.8).filled(),
             )
         }))?;
+    }
+    Ok(())
+}
+
+/// The tracking comparison: per compared scenario, the tool position error `|p̃_w^e|` and the
+/// orientation error `|ẽ|` (11) over time, one line per controller.
+///
+/// # Errors
+/// [`Error::Write`].
+pub fn comparison(dir: &Path, comparisons: &[Comparison]) -> Result<Vec<PathBuf>> {
+    let height = (300 * comparisons.len().max(1)) as u32 + 60;
+    render!(dir, "comparison", (WIDE.0, height), draw_comparison(comparisons))
+}
+
+/// A time series of one run.
+type Series = fn(&Evaluation) -> Vec<(f64, f64)>;
+
+fn draw_comparison<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, comparisons: &[Comparison]) -> Drawn<DB> {
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        "tracking: decomposed vs. full 6-DOF NMPC (same scenario, same simulator)",
+        ("sans-serif", 22),
+    )?;
+    let panels = root.split_evenly((comparisons.len().max(1), 2));
+    for (c, row) in comparisons.iter().zip(panels.chunks(2)) {
+        let t_end = c.runs.iter().map(|r| r.1.scenario.end_time).fold(0.0, f64::max);
+        let metrics: [(&str, &str, Series); 2] = [
+            ("tool position error |p_des − p|", "mm", |e| {
+                e.trace
+                    .rows
+                    .iter()
+                    .map(|r| (r.t, r.position_error.norm() * 1e3))
+                    .collect()
+            }),
+            ("orientation error |e|, eq. (11)", "|e|", |e| {
+                e.trace.rows.iter().map(|r| (r.t, r.orientation_error.norm())).collect()
+            }),
+        ];
+        for ((title, unit, series), area) in metrics.into_iter().zip(row) {
+            let y = range(c.runs.iter().flat_map(|r| series(&r.1)).map(|p| p.1).chain([0.0]));
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{}: {title}", c.name()), ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(32)
+                .y_label_area_size(64)
+                .build_cartesian_2d(0.0..t_end, y)?;
+            chart
+                .configure_mesh()
+                .x_desc("t (s)")
+                .y_desc(unit)
+                .y_label_formatter(&|v| {
+                    if unit == "mm" {
+                        format!("{v:.1}")
+                    } else {
+                        format!("{v:.1e}")
+                    }
+                })
+                .draw()?;
+            for (i, (k, e)) in c.runs.iter().enumerate() {
+                let color = self::color(i);
+                chart
+                    .draw_series(LineSeries::new(series(e), color.stroke_width(2)))?
+                    .label(k.label())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()?;
+        }
     }
     Ok(())
 }

@@ -1,8 +1,10 @@
 //! The outputs of an evaluation in one folder: per scenario a CSV time series and its figures,
 //! the figures over all scenarios, the metrics as CSV and Markdown, and a one-page HTML report
-//! (`index.html`) that shows every figure with the metrics table.
+//! (`index.html`) that shows every figure with the metrics table, and the tracking comparison of
+//! the decomposed and the full controllers (`comparison.md` and its figure).
 
 use crate::Evaluation;
+use crate::comparison::{self, Comparison};
 use crate::error::{Error, Result};
 use crate::metrics::{Clearance, Metrics, Violations};
 use crate::plots;
@@ -137,12 +139,64 @@ fn escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-/// Writes every output of `evaluations` into `dir` (created if needed); returns the path of the
-/// HTML report. `command` is the command line that produced them, printed in the report.
+/// The comparison section of the report: the table, the failures of the runs that fail, the
+/// figure.
+fn comparison_html(dir: &Path, comparisons: &[Comparison]) -> Result<String> {
+    if comparisons.is_empty() {
+        return Ok(String::new());
+    }
+    let figure = plots::comparison(dir, comparisons)?;
+    write_file(&dir.join("comparison.md"), &comparison::markdown_table(comparisons))?;
+    let mut html = String::from(
+        "<h2 id=\"comparison\">Tracking: decomposed vs. full 6-DOF NMPC</h2>\n<p>The same scenarios run \
+         closed loop by the decomposed NMPC and by both full baselines (<code>controller.nmpc = \"full\"</code>: \
+         the paper's full system, <code>ocp.formulation = \"differential\"</code>, states [p_e, ξ, q] of eq. (4); \
+         the direct one, states q), every other setting the scenario's, in this run. Informative: the \
+         evaluation's verdict is that of the decomposed scenarios above. Also as \
+         <a href=\"comparison.md\">Markdown</a>.</p>\n<table>\n<tr>",
+    );
+    for name in comparison::headers() {
+        let _ = write!(html, "<th>{}</th>", escape(name));
+    }
+    html.push_str("</tr>\n");
+    for row in comparison::rows(comparisons) {
+        let class = if row.get(2).is_some_and(|v| v == "pass") {
+            "pass"
+        } else {
+            "fail"
+        };
+        let _ = write!(html, "<tr class=\"{class} comparison\">");
+        for cell in row {
+            let _ = write!(html, "<td>{}</td>", escape(&cell));
+        }
+        html.push_str("</tr>\n");
+    }
+    html.push_str("</table>\n<ul>\n");
+    for c in comparisons {
+        for (k, e) in &c.runs {
+            for f in e.metrics.failures() {
+                let _ = writeln!(html, "<li>{} / {}: {}</li>", escape(c.name()), k.label(), escape(&f));
+            }
+        }
+    }
+    html.push_str("</ul>\n");
+    let _ = writeln!(
+        html,
+        "<a href=\"{0}\"><img src=\"{0}\" alt=\"{0}\"></a>",
+        figure[0]
+            .file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+    );
+    Ok(html)
+}
+
+/// Writes every output of `evaluations` and `comparisons` into `dir` (created if needed);
+/// returns the path of the HTML report. `command` is the command line that produced them,
+/// printed in the report.
 ///
 /// # Errors
 /// [`Error::Write`].
-pub fn write(dir: &Path, evaluations: &[Evaluation], command: &str) -> Result<PathBuf> {
+pub fn write(dir: &Path, evaluations: &[Evaluation], comparisons: &[Comparison], command: &str) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).map_err(|e| Error::Write {
         path: dir.to_path_buf(),
         message: e.to_string(),
@@ -227,6 +281,7 @@ pub fn write(dir: &Path, evaluations: &[Evaluation], command: &str) -> Result<Pa
             file_name(&f[0])
         );
     }
+    let comparison_html = comparison_html(dir, comparisons)?;
     let passed = evaluations.iter().filter(|e| e.metrics.passed()).count();
     let html = format!(
         r#"<!DOCTYPE html>
@@ -239,6 +294,9 @@ th, td {{ border: 1px solid #bbb; padding: 0.25em 0.5em; text-align: left; verti
 th {{ background: #eee; }}
 tr.fail td:nth-child(2) {{ color: #b00; font-weight: bold; }}
 tr.pass td:nth-child(2) {{ color: #070; }}
+tr.comparison td:nth-child(2) {{ color: inherit; font-weight: normal; }}
+tr.fail.comparison td:nth-child(3) {{ color: #b00; font-weight: bold; }}
+tr.pass.comparison td:nth-child(3) {{ color: #070; }}
 img {{ max-width: 49%; border: 1px solid #ddd; margin: 0.2em; }}
 code {{ background: #f4f4f4; }}
 </style></head><body>
@@ -249,6 +307,7 @@ the physical sphere; negative is inside. Violation cells: cycles (worst). Solve 
 times on this machine; the simulation itself does not depend on them (no solver deadline).</p>
 {table}
 <p>Metrics as <a href="metrics.csv">CSV</a> and <a href="metrics.md">Markdown</a>.</p>
+{comparison_html}
 <h2>All scenarios</h2>
 {overview_html}
 {sections}

@@ -314,7 +314,7 @@ fn a_malformed_scenario_file_names_the_field() {
 fn report_holds_every_output() {
     let e = tracking();
     let dir = std::env::temp_dir().join(format!("nmpc-sim-report-{}", std::process::id()));
-    let index = nmpc_sim::report::write(&dir, std::slice::from_ref(e), "test").unwrap();
+    let index = nmpc_sim::report::write(&dir, std::slice::from_ref(e), &[], "test").unwrap();
     let html = std::fs::read_to_string(&index).unwrap();
     for stem in [
         "4.2-tracking-errors",
