@@ -10,7 +10,8 @@
 
 use crate::Evaluation;
 use crate::error::Result;
-use crate::metrics::{Clearance, Metrics, Violations};
+use crate::metrics::{Clearance, Violations};
+use crate::report::{mm, verdict};
 use crate::scenario::Scenario;
 use nmpc_ocp::{ControllerMode, Formulation};
 use std::fmt::Write as _;
@@ -139,20 +140,12 @@ impl Comparison {
 /// The columns of the comparison table: header and the cell of one run.
 type Column = (&'static str, fn(&Comparison, Contender, &Evaluation) -> String);
 
-fn mm(v: f64) -> String {
-    format!("{:.3}", v * 1e3)
-}
-
 fn clearance(c: &Option<Clearance>) -> String {
     c.as_ref().map_or("–".into(), |c| format!("{:.1}", c.value * 1e3))
 }
 
 fn count(v: &Violations) -> String {
     v.count.to_string()
-}
-
-fn verdict(m: &Metrics) -> String {
-    if m.passed() { "pass".into() } else { "FAIL".into() }
 }
 
 const COLUMNS: [Column; 11] = [
@@ -244,4 +237,50 @@ pub fn markdown_table(comparisons: &[Comparison]) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn each_contender_is_the_controller_it_configures() {
+        let text = r#"
+            name = "minimal"
+            [start]
+            joints = [0.0, 0.0, 1.5, 0.0, 1.0, 0.0]
+            [goal]
+            position = [0.780, 0.390, -0.405]
+            rotation = [[-1, 0, 0], [0, 1, 0], [0, 0, -1]]
+            t_start = 0.5
+            [ocp]
+            formulation = "direct"
+        "#;
+        let s = Scenario::from_toml(text, Path::new(".")).unwrap();
+        assert_eq!(Contender::of(&s), Contender::Decomposed);
+        for k in Contender::ALL {
+            let applied = k.apply(&s);
+            assert_eq!(Contender::of(&applied), k);
+            assert_eq!(applied.config.controller.cycle, s.config.controller.cycle);
+        }
+        // The decomposed contender keeps the scenario's formulation.
+        let decomposed = Contender::Decomposed.apply(&Contender::FullPaper.apply(&s));
+        assert_eq!(decomposed.controller_mode, ControllerMode::Decomposed);
+        assert_eq!(decomposed.config.controller.ocp.formulation, Formulation::Differential);
+        assert_eq!(Contender::FullPaper.apply(&s).controller_mode, ControllerMode::Full);
+    }
+
+    #[test]
+    fn a_contender_not_run_is_a_row_saying_so() {
+        let c = Comparison {
+            runs: Vec::new(),
+            skipped: vec![Contender::FullPaper],
+        };
+        let rows = rows(&[c]);
+        assert_eq!(rows.len(), 1);
+        assert_eq!(rows[0][1], "full (paper)");
+        assert_eq!(rows[0][2], "not run");
+        assert_eq!(rows[0].len(), headers().len());
+    }
 }

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 /// The columns of the metrics table: header and the cell of one evaluation.
 type Column = (&'static str, fn(&Evaluation) -> String);
 
-fn mm(v: f64) -> String {
+pub(crate) fn mm(v: f64) -> String {
     format!("{:.3}", v * 1e3)
 }
 
@@ -32,7 +32,7 @@ fn violations(v: &Violations, scale: f64) -> String {
     }
 }
 
-fn verdict(m: &Metrics) -> String {
+pub(crate) fn verdict(m: &Metrics) -> String {
     if m.passed() { "pass".into() } else { "FAIL".into() }
 }
 
