@@ -213,6 +213,16 @@ pub fn any_controller(setup: &Setup) -> (AnyController, Vector6<f64>) {
     (c, q0)
 }
 
+/// Length of the closed-loop runs, s: 2.5 (the paper's motion), or `BENCH_MOTION_SECONDS` for a
+/// quick smoke run (`BENCH_QUICK=1 bash ci/bench.sh` sets 0.8).
+pub fn motion_seconds() -> f64 {
+    std::env::var("BENCH_MOTION_SECONDS")
+        .ok()
+        .and_then(|s| s.parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s > 0.0)
+        .unwrap_or(2.5)
+}
+
 /// Runs the paper's motion in closed loop (ideal robot, 2.5 s) and collects every solve's time.
 pub fn closed_loop_solve_times(case: Case, formulation: Formulation, k: usize) -> SolveTimes {
     closed_loop(&Setup::table3(case, ControllerMode::Decomposed, formulation, k))
@@ -228,7 +238,7 @@ pub fn closed_loop(setup: &Setup) -> SolveTimes {
         iterations: Vec::new(),
         failed: 0,
     };
-    for i in 0..(2.5 / cycle).round() as usize {
+    for i in 0..(motion_seconds() / cycle).round() as usize {
         match c.step(i as f64 * cycle, &q) {
             Ok((cmd, info)) => {
                 q = cmd;

@@ -19,10 +19,11 @@
 //! [`Nlp`] methods, so the peer can check its model before it checks its optimum.
 
 use nalgebra::{Vector3, Vector6};
-use nmpc_benches::{Case, paper_controller};
+use nmpc_benches::{Case, Setup, any_controller, motion_seconds, paper_controller};
 use nmpc_kinematics::{Robot, split};
+use nmpc_ocp::full::FullProblem;
 use nmpc_ocp::ipopt::{Nlp, OptionValue, Point, SolveStatus, Solver};
-use nmpc_ocp::{Formulation, OcpSettings, Problem, Reference, Sphere};
+use nmpc_ocp::{AnyController, ControllerMode, Formulation, OcpSettings, Problem, Reference, Sphere};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -98,7 +99,7 @@ fn robot_json(robot: &Robot) -> String {
     format!(
         "{{\"name\":{},\"dh\":[{}],\"base_translation\":{},\"base_quaternion_wxyz\":{},\
          \"position_min\":{},\"position_max\":{},\"velocity\":{},\"acceleration\":{},\"jerk\":{},\
-         \"wrist_reach\":{}}}",
+         \"wrist_reach\":{},\"tool_translation\":{},\"tool_quaternion_wxyz\":{}}}",
         string(robot.name()),
         rows.join(","),
         arr(base.translation.vector.iter()),
@@ -108,7 +109,12 @@ fn robot_json(robot: &Robot) -> String {
         arr(lim.velocity.iter()),
         arr(lim.acceleration.iter()),
         arr(lim.jerk.iter()),
-        num(robot.wrist_reach())
+        num(robot.wrist_reach()),
+        arr(robot.tool().translation.vector.iter()),
+        {
+            let t = robot.tool().rotation.quaternion();
+            arr([t.w, t.i, t.j, t.k].iter())
+        }
     )
 }
 
@@ -184,9 +190,90 @@ struct Export {
     converged: bool,
 }
 
+/// What the export needs from an OCP beyond [`Nlp`]: its instance as JSON and its slacks.
+trait Shadow: Nlp {
+    /// `t0`, `q0`, `u_prev`, `first_input`, `reference` (and `reference_xi` for the full OCP),
+    /// `spheres`, `band`, `elbow_interval`: the JSON members without braces.
+    fn instance_json(&self, spheres: &[Sphere]) -> String;
+    /// The largest slack of `x`.
+    fn slack(&self, x: &[f64]) -> f64;
+}
+
+/// The sphere entries of an instance, with the widened radius.
+fn spheres_json(spheres: &[Sphere], widening: f64) -> String {
+    let items: Vec<String> = spheres
+        .iter()
+        .map(|s| {
+            format!(
+                "{{\"center\":{},\"velocity\":{},\"radius\":{},\"time\":{},\"widened_radius\":{}}}",
+                arr(s.center.iter()),
+                arr(s.velocity.iter()),
+                num(s.radius),
+                num(s.time),
+                num(s.radius + widening)
+            )
+        })
+        .collect();
+    items.join(",")
+}
+
+impl Shadow for Problem {
+    fn instance_json(&self, spheres: &[Sphere]) -> String {
+        let d = self.instance();
+        let robot = self.robot();
+        let (elbow_lo, elbow_hi) = robot.elbow_interval(d.q0[2]);
+        let first = d.first_input.map_or("null".to_string(), |u| arr(u.iter()));
+        format!(
+            "\"t0\":{},\"q0\":{},\"u_prev\":{},\"first_input\":{first},\"reference\":{},\
+             \"spheres\":[{}],\"band\":{},\"elbow_interval\":{}",
+            num(d.t0),
+            arr(d.q0.iter()),
+            arr3(&d.u_prev),
+            arr3(&d.reference),
+            spheres_json(spheres, robot.wrist_reach()),
+            arr([d.band.0, d.band.1].iter()),
+            arr([elbow_lo, elbow_hi].iter()),
+        )
+    }
+    fn slack(&self, x: &[f64]) -> f64 {
+        self.max_slack(x)
+    }
+}
+
+impl Shadow for FullProblem {
+    fn instance_json(&self, spheres: &[Sphere]) -> String {
+        let d = self.instance();
+        let robot = self.robot();
+        let (elbow_lo, elbow_hi) = robot.elbow_interval(d.q0[2]);
+        let first = d.first_input.map_or("null".to_string(), |u| arr(u.iter()));
+        let vec6 = |v: &[Vector6<f64>]| format!("[{}]", v.iter().map(|x| arr(x.iter())).collect::<Vec<_>>().join(","));
+        let points: Vec<Vector3<f64>> = d.reference.iter().map(|(p, _)| *p).collect();
+        let xi: Vec<String> = d
+            .reference
+            .iter()
+            .map(|(_, r)| arr([r.w, r.i, r.j, r.k].iter()))
+            .collect();
+        format!(
+            "\"t0\":{},\"q0\":{},\"u_prev\":{},\"first_input\":{first},\"reference\":{},\
+             \"reference_xi\":[{}],\"spheres\":[{}],\"band\":{},\"elbow_interval\":{}",
+            num(d.t0),
+            arr(d.q0.iter()),
+            vec6(&d.u_prev),
+            arr3(&points),
+            xi.join(","),
+            spheres_json(spheres, robot.wrist_reach()),
+            arr([d.band.0, d.band.1].iter()),
+            arr([elbow_lo, elbow_hi].iter()),
+        )
+    }
+    fn slack(&self, x: &[f64]) -> f64 {
+        self.max_slack(x)
+    }
+}
+
 /// The instance, bounds, start point, solution and our evaluations at start and solution.
-fn solve_and_export(
-    solver: &mut Solver<Problem>,
+fn solve_and_export<P: Shadow>(
+    solver: &mut Solver<P>,
     index: usize,
     warm: bool,
     spheres: &[Sphere],
@@ -221,41 +308,16 @@ fn solve_and_export(
     let f1 = solver.nlp_mut().objective(&sol.x);
     solver.nlp_mut().constraints(&sol.x, &mut g1);
     let problem = solver.nlp();
-    let d = problem.instance();
-    let robot = problem.robot();
-    let widening = robot.wrist_reach();
-    let sphere_items: Vec<String> = spheres
-        .iter()
-        .map(|s| {
-            format!(
-                "{{\"center\":{},\"velocity\":{},\"radius\":{},\"time\":{},\"widened_radius\":{}}}",
-                arr(s.center.iter()),
-                arr(s.velocity.iter()),
-                num(s.radius),
-                num(s.time),
-                num(s.radius + widening)
-            )
-        })
-        .collect();
-    let (elbow_lo, elbow_hi) = robot.elbow_interval(d.q0[2]);
-    let first = d.first_input.map_or("null".to_string(), |u| arr(u.iter()));
     let status = format!("{:?}", report.status);
     let mut json = String::new();
     let _ = write!(
         json,
-        "{{\"index\":{index},\"t0\":{},\"q0\":{},\"u_prev\":{},\"first_input\":{first},\"reference\":{},\
-         \"spheres\":[{}],\"band\":{},\"elbow_interval\":{},\"warm\":{warm},\
+        "{{\"index\":{index},{},\"warm\":{warm},\
          \"x_l\":{},\"x_u\":{},\"g_l\":{},\"g_u\":{},\
          \"x0\":{},\"z_l0\":{},\"z_u0\":{},\"lambda0\":{},\"f_x0\":{},\"g_x0\":{},\
          \"status\":{},\"ipopt_status\":{},\"iterations\":{},\"seconds\":{},\"seconds_first\":{},\"objective\":{},\
          \"x\":{},\"z_l\":{},\"z_u\":{},\"lambda\":{},\"f_x\":{},\"g_x\":{},\"max_slack\":{}}}",
-        num(d.t0),
-        arr(d.q0.iter()),
-        arr3(&d.u_prev),
-        arr3(&d.reference),
-        sphere_items.join(","),
-        arr([d.band.0, d.band.1].iter()),
-        arr([elbow_lo, elbow_hi].iter()),
+        problem.instance_json(spheres),
         arr(&x_l),
         arr(&x_u),
         arr(&g_l),
@@ -278,7 +340,7 @@ fn solve_and_export(
         arr(&sol.lambda),
         num(f1),
         arr(&g1),
-        num(problem.max_slack(&sol.x))
+        num(problem.slack(&sol.x))
     );
     Export {
         json,
@@ -347,7 +409,7 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
         shadow_iterations: Vec::new(),
         failed: 0,
     };
-    for i in 0..(2.5 / cycle).round() as usize {
+    for i in 0..(motion_seconds() / cycle).round() as usize {
         let t = i as f64 * cycle;
         let command = c.command();
         let (cmd, info) = match c.step(t, &q) {
@@ -403,6 +465,56 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
         history = [cmd, history[0], history[1]];
         q = cmd;
     }
+    let problem = solver.nlp();
+    let header = Header {
+        settings: problem.settings(),
+        robot: problem.robot(),
+        stage_times: problem.stage_times(),
+        cost_scale: problem.cost_scale(),
+        variables: problem.variables(),
+        rows: problem.constraint_rows(),
+        orientation_weight: None,
+    };
+    write_file(
+        out,
+        "decomposed",
+        case,
+        formulation,
+        k,
+        repeat,
+        &options,
+        &header,
+        &summary,
+        &items,
+    );
+    summary
+}
+
+/// What the file of a run says about its OCP.
+struct Header<'a> {
+    settings: &'a OcpSettings,
+    robot: &'a Robot,
+    stage_times: &'a [f64],
+    cost_scale: f64,
+    variables: usize,
+    rows: usize,
+    orientation_weight: Option<f64>,
+}
+
+/// Writes the JSON file of one run: `[full_]<case>_<formulation>_k<k>.json`.
+#[allow(clippy::too_many_arguments)]
+fn write_file(
+    out: &std::path::Path,
+    mode: &str,
+    case: Case,
+    formulation: Formulation,
+    k: usize,
+    repeat: usize,
+    options: &[(&str, OptionValue)],
+    h: &Header<'_>,
+    summary: &Summary,
+    items: &[String],
+) {
     let form = match formulation {
         Formulation::Differential => "differential",
         Formulation::Direct => "direct",
@@ -412,28 +524,163 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
         Case::OneObstacle => "one_obstacle",
         Case::ObstacleAndBand => "obstacle_band",
     };
-    let problem = solver.nlp();
     let json = format!(
-        "{{\"case\":{},\"case_slug\":{},\"formulation\":{},\"k\":{k},\"settings\":{},\"robot\":{},\
-         \"ipopt_options\":{},\"stage_times\":{},\"cost_scale\":{},\"variables\":{},\"constraint_rows\":{},\
-         \"repeat\":{repeat},\"controller_seconds\":{},\"instances\":[{}]}}",
+        "{{\"mode\":{},\"case\":{},\"case_slug\":{},\"formulation\":{},\"k\":{k},\"settings\":{},\"robot\":{},\
+         \"ipopt_options\":{},\"stage_times\":{},\"cost_scale\":{},\"orientation_weight\":{},\"variables\":{},\
+         \"constraint_rows\":{},\"repeat\":{repeat},\"controller_seconds\":{},\"instances\":[{}]}}",
+        string(mode),
         string(case.name()),
         string(slug),
         string(form),
-        settings_json(problem.settings()),
-        robot_json(problem.robot()),
-        options_json(&options),
-        arr(problem.stage_times()),
-        num(problem.cost_scale()),
-        problem.variables(),
-        problem.constraint_rows(),
+        settings_json(h.settings),
+        robot_json(h.robot),
+        options_json(options),
+        arr(h.stage_times),
+        num(h.cost_scale),
+        h.orientation_weight.map_or("null".to_string(), num),
+        h.variables,
+        h.rows,
         arr(&summary.controller),
         items.join(",\n")
     );
-    let path = out.join(format!("{slug}_{form}_k{k}.json"));
+    let prefix = if mode == "full" { "full_" } else { "" };
+    let path = out.join(format!("{prefix}{slug}_{form}_k{k}.json"));
     if let Err(e) = std::fs::write(&path, json) {
         panic!("write {}: {e}", path.display());
     }
+}
+
+/// `FullController::cold_guess` (private there): the reference shifted to start at `q0`, inputs
+/// from its differences, zero duals.
+fn cold_guess_full(problem: &FullProblem, reference: &Reference, t: f64, q0: &Vector6<f64>, point: &mut Point) {
+    let k = problem.intervals();
+    let lim = problem.robot().limits();
+    let r0 = reference.position(t);
+    let tau = problem.stage_times();
+    point.z_l.fill(0.0);
+    point.z_u.fill(0.0);
+    point.lambda.fill(0.0);
+    let q_at = |kappa: usize| {
+        let r = reference.position(t + tau[kappa]);
+        Vector6::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]))
+    };
+    for kappa in 0..=k {
+        let q = q_at(kappa);
+        let u = (kappa < k).then(|| {
+            let next = q_at(kappa + 1);
+            let h = tau[kappa + 1] - tau[kappa];
+            Vector6::from_fn(|i, _| ((next[i] - q[i]) / h).clamp(-lim.velocity[i], lim.velocity[i]))
+        });
+        problem.write_guess(&mut point.x, kappa, &q, u.as_ref());
+    }
+}
+
+/// [`run`] for the full OCP: the [`nmpc_ocp::FullController`] in closed loop, a shadow
+/// [`FullProblem`] set up as `FullController::solve` does it.
+fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, repeat: usize) -> Summary {
+    let (mut c, mut q) = match any_controller(&Setup::table3(case, ControllerMode::Full, formulation, k)) {
+        (AnyController::Full(c), q) => (c, q),
+        _ => unreachable!("a full set-up builds a full controller"),
+    };
+    let robot = c.robot().clone();
+    let settings = c.settings().clone();
+    let ocp = settings.ocp;
+    let options = ipopt_options(&ocp);
+    let problem = match FullProblem::new(robot.clone(), ocp) {
+        Ok(p) => p,
+        Err(e) => panic!("problem: {e}"),
+    };
+    let mut solver = match Solver::new(problem, &options) {
+        Ok(s) => s,
+        Err(e) => panic!("solver: {e}"),
+    };
+    let (spheres, band) = case_scene(case, c.reference(), &robot);
+    let (cycle, dt) = (settings.cycle, ocp.dt);
+    let k_all = solver.nlp().intervals();
+    let mut reference = vec![(Vector3::zeros(), nalgebra::UnitQuaternion::identity()); k_all];
+    let mut history: [Vector6<f64>; 3] = [c.command(); 3];
+    let mut previous: Option<(f64, Point)> = None;
+    let mut items = Vec::new();
+    let mut summary = Summary {
+        controller: Vec::new(),
+        shadow: Vec::new(),
+        shadow_iterations: Vec::new(),
+        failed: 0,
+    };
+    for i in 0..(motion_seconds() / cycle).round() as usize {
+        let t = i as f64 * cycle;
+        let q0 = c.command();
+        let (cmd, info) = match c.step(t, &q) {
+            Ok(r) => r,
+            Err(e) => panic!("step: {e}"),
+        };
+        if info.solved {
+            summary.controller.push(info.solve_seconds);
+            let v = (history[0] - history[1]) / cycle;
+            let a = (v - (history[1] - history[2]) / cycle) / cycle;
+            let u1 = v - a * (0.5 * dt);
+            let u_prev = [u1, u1 - a * dt];
+            let tau = solver.nlp().stage_times().to_vec();
+            for (r, tau) in reference.iter_mut().zip(&tau[1..]) {
+                let pose = c.reference().tool_pose(&robot, t + tau);
+                *r = (pose.translation.vector, pose.rotation);
+            }
+            let set = solver
+                .nlp_mut()
+                .set_instance(t, &q0, &u_prev, &reference, &spheres, band)
+                .and_then(|()| solver.nlp_mut().fix_first_input(&(u1 + a * dt)));
+            if let Err(e) = set {
+                panic!("instance: {e}");
+            }
+            let mut point = std::mem::replace(solver.point_mut(), Point::empty());
+            let warm = match &previous {
+                Some((t_prev, good)) => {
+                    let shift = ((t - t_prev) / dt).round().max(0.0) as usize;
+                    solver.nlp().shift_point(good, &mut point, shift);
+                    true
+                }
+                None => {
+                    cold_guess_full(solver.nlp(), c.reference(), t, &q0, &mut point);
+                    false
+                }
+            };
+            *solver.point_mut() = point;
+            let e = solve_and_export(&mut solver, items.len(), warm, &spheres, repeat);
+            summary.shadow.push(e.seconds);
+            summary.shadow_iterations.push(e.iterations);
+            if e.converged {
+                previous = Some((t, solver.point().clone()));
+            } else {
+                summary.failed += 1;
+                previous = None;
+            }
+            items.push(e.json);
+        }
+        history = [cmd, history[0], history[1]];
+        q = cmd;
+    }
+    let problem = solver.nlp();
+    let header = Header {
+        settings: problem.settings(),
+        robot: problem.robot(),
+        stage_times: problem.stage_times(),
+        cost_scale: problem.cost_scale(),
+        variables: problem.variables(),
+        rows: problem.constraint_rows(),
+        orientation_weight: Some(problem.orientation_weight()),
+    };
+    write_file(
+        out,
+        "full",
+        case,
+        formulation,
+        k,
+        repeat,
+        &options,
+        &header,
+        &summary,
+        &items,
+    );
     summary
 }
 
@@ -457,31 +704,47 @@ fn main() {
         out.display()
     );
     println!(
-        "| case | formulation | k | solves | controller mean ± σ [ms] | controller median / p99 / max [ms] | \
+        "| OCP | case | formulation | k | solves | controller mean ± σ [ms] | controller median / p99 / max [ms] | \
          shadow mean ± σ [ms] | shadow median / p99 / max [ms] | shadow iterations median / max | failed |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
-    for case in Case::ALL {
-        for formulation in [Formulation::Differential, Formulation::Direct] {
-            for k in [10, 20] {
-                let name = format!("{} {formulation:?} k={k}", case.name());
-                if filter.as_ref().is_some_and(|f| !name.contains(f.as_str())) {
-                    continue;
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    let full_repeat = std::env::var("PEER_FULL_REPEAT")
+        .ok()
+        .and_then(|r| r.parse::<usize>().ok())
+        .unwrap_or(1)
+        .max(1);
+    for mode in [ControllerMode::Decomposed, ControllerMode::Full] {
+        for case in Case::ALL {
+            for formulation in [Formulation::Differential, Formulation::Direct] {
+                for k in [10, 20] {
+                    let label = if mode == ControllerMode::Full {
+                        "full"
+                    } else {
+                        "decomposed"
+                    };
+                    let name = format!("{label} {} {formulation:?} k={k}", case.name());
+                    if filter.as_ref().is_some_and(|f| !name.contains(f.as_str())) {
+                        continue;
+                    }
+                    let s = if mode == ControllerMode::Full {
+                        run_full(case, formulation, k, &out, full_repeat)
+                    } else {
+                        run(case, formulation, k, &out, repeat)
+                    };
+                    let (cm, cs, cmed, c99, cmax) = stats(&s.controller);
+                    let (sm, ss, smed, s99, smax) = stats(&s.shadow);
+                    let mut it = s.shadow_iterations.clone();
+                    it.sort_unstable();
+                    println!(
+                        "| {label} | {} | {formulation:?} | {k} | {} | {cm:.2} ± {cs:.2} | {cmed:.2} / {c99:.2} / {cmax:.2} | \
+                         {sm:.2} ± {ss:.2} | {smed:.2} / {s99:.2} / {smax:.2} | {} / {} | {} |",
+                        case.name(),
+                        s.shadow.len(),
+                        it.get(it.len() / 2).copied().unwrap_or(0),
+                        it.last().copied().unwrap_or(0),
+                        s.failed
+                    );
                 }
-                let s = run(case, formulation, k, &out, repeat);
-                let (cm, cs, cmed, c99, cmax) = stats(&s.controller);
-                let (sm, ss, smed, s99, smax) = stats(&s.shadow);
-                let mut it = s.shadow_iterations.clone();
-                it.sort_unstable();
-                println!(
-                    "| {} | {formulation:?} | {k} | {} | {cm:.2} ± {cs:.2} | {cmed:.2} / {c99:.2} / {cmax:.2} | \
-                     {sm:.2} ± {ss:.2} | {smed:.2} / {s99:.2} / {smax:.2} | {} / {} | {} |",
-                    case.name(),
-                    s.shadow.len(),
-                    it.get(it.len() / 2).copied().unwrap_or(0),
-                    it.last().copied().unwrap_or(0),
-                    s.failed
-                );
             }
         }
     }

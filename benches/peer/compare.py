@@ -34,6 +34,7 @@ import sys
 import numpy as np
 
 from ocp_decomposed import IPOPT_INF, DecomposedOcp, make_grid, cost_scale
+from ocp_full import FullOcp, orientation_weight
 
 OBJ_RTOL = 1e-6
 X_ATOL = 1e-5
@@ -83,8 +84,12 @@ def run_file(path, failures, precision, local, verbose):
     with open(path) as fh:
         data = json.load(fh)
     s, robot = data["settings"], data["robot"]
-    ocp = DecomposedOcp(s, robot, data["ipopt_options"])
-    name = f"{data['case']} / {data['formulation']} / k={data['k']}"
+    mode = data.get("mode", "decomposed")
+    ocp = (FullOcp if mode == "full" else DecomposedOcp)(s, robot, data["ipopt_options"])
+    name = f"{mode} / {data['case']} / {data['formulation']} / k={data['k']}"
+    if mode == "full":
+        mu_o = orientation_weight(s, robot)
+        assert abs(mu_o - data["orientation_weight"]) <= 1e-12 * mu_o, f"{name}: orientation weight"
     repeat = int(data.get("repeat", 1))
     # Static checks: sizes, grid, cost scale.
     assert ocp.n == data["variables"], f"{name}: {ocp.n} variables, ours {data['variables']}"
@@ -181,6 +186,7 @@ def run_file(path, failures, precision, local, verbose):
         else:
             failures.append(note)
     return dict(
+        mode=mode,
         case=data["case"],
         formulation=data["formulation"],
         k=data["k"],
@@ -189,6 +195,8 @@ def run_file(path, failures, precision, local, verbose):
         n_precision=len(precision) - n_precision0,
         n_local=len(local) - n_local0,
         ours=stats(ours),
+        ours_seconds=ours,
+        casadi_seconds=casadi,
         controller=stats(data["controller_seconds"]),
         casadi=stats(casadi),
         casadi_call=stats(casadi_call),
@@ -205,6 +213,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dir", default=os.path.join(os.path.dirname(__file__), "..", "..", "target", "peer"))
     ap.add_argument("--out", default=None, help="also write the markdown table here")
+    ap.add_argument("--json", default=None, help="also write the per-run statistics here (for ci/bench.sh)")
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args()
     files = sorted(glob.glob(os.path.join(args.dir, "*.json")))
@@ -217,19 +226,19 @@ def main():
     for path in files:
         print(f"{os.path.basename(path)} ...", flush=True)
         rows.append(run_file(path, failures, precision, local, args.verbose))
-    rows.sort(key=lambda r: (CASE_ORDER.get(r["case"], 9), r["formulation"] != "differential", r["k"]))
+    rows.sort(key=lambda r: (r["mode"] == "full", CASE_ORDER.get(r["case"], 9), r["formulation"] != "differential", r["k"]))
     lines = [
         f"CasADi {casadi.__version__} (bundled IPOPT, MUMPS) vs ours (Debian IPOPT 3.11.9, MUMPS); times in ms.",
         "",
-        "| case | formulation | k | solves (optimum compared) | ours: mean ± σ | median | p99 | max | "
+        "| OCP | case | formulation | k | solves (optimum compared) | ours: mean ± σ | median | p99 | max | "
         "CasADi: mean ± σ | median | p99 | max | CasADi / ours median, p99 | iterations ours / CasADi (median) | "
         "controller (closed loop) median, p99 |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         o, c, cl = r["ours"], r["casadi"], r["controller"]
         lines.append(
-            f"| {r['case']} | {r['formulation']} | {r['k']} | {r['n']} ({r['compared']}) | {fmt(o)} | {fmt(c)} | "
+            f"| {r['mode']} | {r['case']} | {r['formulation']} | {r['k']} | {r['n']} ({r['compared']}) | {fmt(o)} | {fmt(c)} | "
             f"{c['median'] / o['median']:.1f}×, {c['p99'] / o['p99']:.1f}× | {r['it_ours']} / {r['it_casadi']} | "
             f"{cl['median']:.2f}, {cl['p99']:.2f} |"
         )
@@ -237,15 +246,15 @@ def main():
         "",
         "Largest differences over all instances of a run (peer vs ours):",
         "",
-        "| case | formulation | k | objective (rel.) | primal (abs.) | model f at start/solution (rel.) | "
+        "| OCP | case | formulation | k | objective (rel.) | primal (abs.) | model f at start/solution (rel.) | "
         "model g (scaled) | bounds (abs.) | outside 1e-6/1e-5: same KKT point / other local optimum | "
         "refined: ours, peer to KKT point (abs.) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         w = r["worst"]
         lines.append(
-            f"| {r['case']} | {r['formulation']} | {r['k']} | {w['obj']:.1e} | {w['x']:.1e} | {w['model_f']:.1e} | "
+            f"| {r['mode']} | {r['case']} | {r['formulation']} | {r['k']} | {w['obj']:.1e} | {w['x']:.1e} | {w['model_f']:.1e} | "
             f"{w['model_g']:.1e} | {w['bounds']:.1e} | {r['n_precision']} / {r['n_local']} | "
             f"{w['refined_ours']:.1e}, {w['refined_peer']:.1e} |"
         )
@@ -255,6 +264,19 @@ def main():
     if args.out:
         with open(args.out, "w") as fh:
             fh.write(table + "\n")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(
+                dict(
+                    casadi=casadi.__version__,
+                    rows=rows,
+                    precision=precision,
+                    local=local,
+                    failures=failures,
+                ),
+                fh,
+                indent=1,
+            )
     print()
     for title, notes in (("same KKT point, outside the direct tolerances", precision), ("different local optima", local)):
         if notes:

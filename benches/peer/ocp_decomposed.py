@@ -215,6 +215,11 @@ class DecomposedOcp:
                 band += [z + B[kappa - 1], z - B[kappa - 1]]
         gexpr = ca.vertcat(*dyn, *acc, *jerk, *sph, *band)
         self.m = gexpr.shape[0]
+        self._build(w, par, f, gexpr, ipopt_options)
+
+    def _build(self, w, par, f, gexpr, ipopt_options):
+        """The NLP, its evaluation function and one nlpsol per warm/cold (shared with ocp_full)."""
+        s = self.s
         self.nlp = {"x": w, "p": par, "f": f, "g": gexpr}
         self.eval = ca.Function("eval", [w, par], [f, gexpr])
 
@@ -321,6 +326,16 @@ class DecomposedOcp:
 
     def bounds(self, inst):
         """Variable and row bounds of problem.rs `fill_bounds`, from the documented rules."""
+        return self._bounds(inst, M, self._fix_p0)
+
+    def _fix_p0(self, lbx, ubx, q0):
+        if self.differential:
+            p0 = wrist_point(self.robot, q0, math)
+            lbx[0:M] = p0
+            ubx[0:M] = p0
+
+    def _bounds(self, inst, M, fix_stage0):
+        """The rules of `Bounds::fill` for M joints; `fix_stage0` fixes the rest of x_0."""
         k, S, g, s, rb = self.k, self.S, self.grid, self.s, self.robot
         inf = np.inf
         lbx, ubx = np.full(self.n, -inf), np.full(self.n, inf)
@@ -335,7 +350,6 @@ class DecomposedOcp:
         braking = 1.25 * (v * v / (2.0 * a) + abs(v) * a / (2.0 * j))
         reach = (q0[2] - braking, q0[2]) if v < 0.0 else (q0[2], q0[2] + braking)
         elbow = (min(lo + s["elbow_margin"], reach[0]), max(hi - s["elbow_margin"], reach[1]))
-        p0 = wrist_point(rb, q0, math)
         for kappa in range(k + 1):
             for i in range(M):
                 if kappa == 0:
@@ -345,9 +359,8 @@ class DecomposedOcp:
                 else:
                     b = (pmin[i], pmax[i])
                 lbx[self.ix_q(kappa) + i], ubx[self.ix_q(kappa) + i] = b
-            if self.differential and kappa == 0:
-                lbx[0:M] = p0
-                ubx[0:M] = p0
+            if kappa == 0:
+                fix_stage0(lbx, ubx, q0)
             if kappa < k:
                 for i in range(M):
                     if kappa == 0 and first is not None:
