@@ -73,6 +73,14 @@ pub struct SolveTimes {
 }
 
 impl SolveTimes {
+    /// The solve times, s, in the order of the run.
+    pub fn seconds(&self) -> &[f64] {
+        &self.seconds
+    }
+    /// The iteration counts, in the order of the run.
+    pub fn iterations(&self) -> &[u32] {
+        &self.iterations
+    }
     /// Number of solves.
     pub fn count(&self) -> usize {
         self.seconds.len()

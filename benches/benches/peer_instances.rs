@@ -699,8 +699,14 @@ fn main() {
         .unwrap_or(3)
         .max(1);
     let out = out.canonicalize().unwrap_or(out);
+
+    let full_repeat = std::env::var("PEER_FULL_REPEAT")
+        .ok()
+        .and_then(|r| r.parse::<usize>().ok())
+        .unwrap_or(1)
+        .max(1);
     println!(
-        "exporting to {} (each solve timed as the fastest of {repeat})",
+        "exporting to {} (each solve timed as the fastest of {repeat}, {full_repeat} for the full OCP)",
         out.display()
     );
     println!(
@@ -708,11 +714,6 @@ fn main() {
          shadow mean ± σ [ms] | shadow median / p99 / max [ms] | shadow iterations median / max | failed |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
-    let full_repeat = std::env::var("PEER_FULL_REPEAT")
-        .ok()
-        .and_then(|r| r.parse::<usize>().ok())
-        .unwrap_or(1)
-        .max(1);
     for mode in [ControllerMode::Decomposed, ControllerMode::Full] {
         for case in Case::ALL {
             for formulation in [Formulation::Differential, Formulation::Direct] {

@@ -15,9 +15,23 @@ use plotters::prelude::*;
 
 type Curve = (String, Vec<(f64, f64)>);
 
+/// `SCALING_QUICK=1`: two points per curve (smoke run of `ci/bench.sh`).
+fn quick() -> bool {
+    std::env::var("SCALING_QUICK").is_ok_and(|v| v == "1")
+}
+
 fn setups() -> [(ControllerMode, Formulation, &'static [usize], &'static [usize]); 3] {
     const K_ALL: &[usize] = &[5, 10, 15, 20, 30, 40, 50];
     const S_ALL: &[usize] = &[0, 1, 2, 4, 8, 16, 32];
+    const K_QUICK: &[usize] = &[5, 10];
+    const S_QUICK: &[usize] = &[0, 8];
+    if quick() {
+        return [
+            (ControllerMode::Decomposed, Formulation::Differential, K_QUICK, S_QUICK),
+            (ControllerMode::Full, Formulation::Direct, K_QUICK, S_QUICK),
+            (ControllerMode::Full, Formulation::Differential, K_QUICK, S_QUICK),
+        ];
+    }
     [
         (ControllerMode::Decomposed, Formulation::Differential, K_ALL, S_ALL),
         (ControllerMode::Full, Formulation::Direct, K_ALL, S_ALL),
@@ -51,10 +65,23 @@ fn measure(axis: &str, vary: impl Fn(&mut Setup, usize)) -> Vec<Curve> {
                 s.iterations_median()
             );
             points.push((v as f64, s.quantile(0.5) * 1e3));
+            rows_json().push(format!(
+                "{{\"axis\":\"{axis}\",\"controller\":\"{name}\",\"value\":{v},\"solves\":{},\"median_ms\":{:e},\"p99_ms\":{:e},\"iterations_median\":{}}}",
+                s.count(),
+                s.quantile(0.5) * 1e3,
+                s.quantile(0.99) * 1e3,
+                s.iterations_median()
+            ));
         }
         curves.push((name, points));
     }
     curves
+}
+
+/// The measured points as JSON objects (written to `SCALING_JSON` at the end).
+fn rows_json() -> std::sync::MutexGuard<'static, Vec<String>> {
+    static ROWS: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+    ROWS.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 fn plot(path: &str, x_label: &str, curves: &[Curve]) -> Result<(), Box<dyn std::error::Error>> {
@@ -96,7 +123,10 @@ fn plot(path: &str, x_label: &str, curves: &[Curve]) -> Result<(), Box<dyn std::
 }
 
 fn main() {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/img");
+    // `SCALING_IMG_DIR` overrides the folder of the plots (smoke runs keep docs/img as it is).
+    let dir = std::env::var("SCALING_IMG_DIR")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/img").to_string());
+    let dir = dir.as_str();
     if let Err(e) = std::fs::create_dir_all(dir) {
         panic!("{dir}: {e}");
     }
@@ -111,5 +141,10 @@ fn main() {
             panic!("{path}: {e}");
         }
         println!("\nplotted {path}");
+    }
+    if let Ok(path) = std::env::var("SCALING_JSON")
+        && let Err(e) = std::fs::write(&path, format!("[{}]\n", rows_json().join(",\n")))
+    {
+        panic!("{path}: {e}");
     }
 }

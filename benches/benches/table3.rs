@@ -5,6 +5,9 @@
 //!
 //! `cargo bench -p nmpc-benches --bench table3 [-- FILTER]`
 //!
+//! With `TABLE3_JSON=path` it also writes every row with its samples (seconds, iterations) as
+//! JSON, for `benches/bench_report.py` (`bash ci/bench.sh`).
+//!
 //! Each run is the deterministic closed loop of the paper's motion with an ideal robot (no
 //! wall-clock deadline), 2.5 s at the 4 ms cycle; every adopted solve is one sample.
 
@@ -23,6 +26,7 @@ fn main() {
         "| case | k | controller | solves (failed) | mean ± σ [ms] | median [ms] | p99 [ms] | max [ms] | iterations median / max | mean / decomposed |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
+    let mut json = Vec::new();
     for case in Case::ALL {
         for k in [10, 20] {
             let mut reference = None;
@@ -49,7 +53,21 @@ fn main() {
                     s.iterations_max(),
                     s.mean() / base
                 );
+                let list = |v: Vec<String>| format!("[{}]", v.join(","));
+                json.push(format!(
+                    "{{\"case\":\"{}\",\"k\":{k},\"controller\":\"{}\",\"failed\":{},\"seconds\":{},\"iterations\":{}}}",
+                    case.name(),
+                    setup.name(),
+                    s.failed(),
+                    list(s.seconds().iter().map(|x| format!("{x:e}")).collect()),
+                    list(s.iterations().iter().map(u32::to_string).collect()),
+                ));
             }
         }
+    }
+    if let Some(path) = std::env::var_os("TABLE3_JSON")
+        && let Err(e) = std::fs::write(&path, format!("[{}]\n", json.join(",\n")))
+    {
+        panic!("{}: {e}", std::path::Path::new(&path).display());
     }
 }

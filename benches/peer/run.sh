@@ -2,8 +2,10 @@
 # The CasADi peer of issue 7, end to end: export our instances and solutions, set up the peer's
 # virtual environment (idempotent), solve every instance with CasADi, check and time it.
 #
-#   bash benches/peer/run.sh            # all Table-3 cases, both formulations, k = 10, 20
-#   bash benches/peer/run.sh "k=10"     # a filter on the run names ("one obstacle Direct k=20")
+#   bash benches/peer/run.sh            # decomposed and full OCPs: all Table-3 cases, both
+#                                       # formulations, k = 10, 20
+#   bash benches/peer/run.sh "k=10"     # a filter on the run names
+#                                       # ("decomposed one obstacle Direct k=20", "full no obstacle")
 #
 # Exit code non-zero when any check fails (compare.py).
 set -euo pipefail
@@ -33,5 +35,5 @@ if ! cmp -s "$here/requirements.txt" "$stamp"; then
 fi
 
 echo "== 3/3 compare (CasADi peer vs ours)"
-"$venv/bin/python" "$here/compare.py" --dir "$out" --out "$out/table.md"
+"$venv/bin/python" "$here/compare.py" --dir "$out" --out "$out/table.md" --json "$out/peer.json"
 echo "== done: $(machine)"

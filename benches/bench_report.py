@@ -1,0 +1,355 @@
+#!/usr/bin/env python3
+"""Writes docs/benchmarks.md from the machine-readable outputs of one ``bash ci/bench.sh`` run.
+
+Inputs (all written by ci/bench.sh in the same run):
+  target/bench/table3.json      every Table-3 closed-loop run with its samples (benches/benches/table3.rs)
+  target/peer/peer.json         CasADi peer vs ours on identical instances (benches/peer/compare.py)
+  target/peer/table.md          the peer's full tables
+  target/bench/scaling.json     the scaling points (benches/benches/scaling.rs)
+  target/criterion/             kinematics and planner medians (criterion's estimates.json)
+  target/bench/rt_step.txt      the C API's rt_step output
+  target/bench/machine_*.json, commit.txt, seconds.txt
+
+The static text (what is measured, where the time goes) is in benches/benchmarks_template.md;
+every number in the output comes from the files above. Standard library only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import math
+import os
+import re
+
+PAPER = {  # Table 3 of the paper, mean solve time in ms: (decomposed, full)
+    ("no obstacle", 10): (26, 130),
+    ("no obstacle", 20): (30, 216),
+    ("one obstacle", 10): (27, 153),
+    ("one obstacle", 20): (33, 209),
+    ("obstacle + band", 10): (29, 230),
+    ("obstacle + band", 20): (36, 284),
+}
+CASES = ["no obstacle", "one obstacle", "obstacle + band"]
+DEC = "decomposed (differential)"
+DEC_DIRECT = "decomposed (direct)"
+FULL_PAPER = "full (paper)"
+FULL_DIRECT = "full (direct)"
+
+
+def quantile(s, p):
+    s = sorted(s)
+    if not s:
+        return math.nan
+    i = min(max(math.ceil(p * len(s)), 1), len(s)) - 1
+    return s[i]
+
+
+def st(seconds):
+    ms = [x * 1e3 for x in seconds]
+    n = max(len(ms), 1)
+    mean = sum(ms) / n
+    sd = math.sqrt(sum((x - mean) ** 2 for x in ms) / n)
+    return dict(mean=mean, sd=sd, median=quantile(ms, 0.5), p99=quantile(ms, 0.99), max=max(ms, default=math.nan), n=len(ms))
+
+
+def f2(x):
+    return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.2f}"
+
+
+def f1(x):
+    return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.1f}"
+
+
+def met(ok):
+    return "**met**" if ok else "**not met**"
+
+
+def load(path, default=None):
+    if not os.path.exists(path):
+        return default
+    with open(path) as fh:
+        return json.load(fh)
+
+
+def table3_section(t3, peer_rows):
+    runs = {(r["case"], r["k"], r["controller"]): r for r in t3}
+    peer = {(r["mode"], r["case"], r["formulation"], r["k"]): r for r in peer_rows}
+    out = [
+        "Median / p99 per OCP solve in ms (closed loop, every adopted solve one sample); the paper's",
+        "column is its mean. CasADi: the peer on the same instances as ours (the shadow solves of",
+        "`peer_instances`, see below); its ratio is CasADi / ours on those identical instances.",
+        "",
+        "| case | k | paper: decomposed / full (mean) | decomposed (differential) | decomposed (direct) | "
+        "full (paper) | full (direct) | full (paper) / decomposed, median / p99 | full (direct) / decomposed | "
+        "CasADi decomposed (differential) | CasADi / ours, decomposed | CasADi full (paper) | CasADi / ours, full (paper) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    ratios = dict(full_paper=[], full_direct=[], peer_dec=[], p99_dec_k10=[])
+    for case in CASES:
+        for k in (10, 20):
+            s = {c: st(runs[(case, k, c)]["seconds"]) if (case, k, c) in runs else None
+                 for c in (DEC, DEC_DIRECT, FULL_PAPER, FULL_DIRECT)}
+            if s[DEC] is None:
+                continue
+
+            def mp(x):
+                return "–" if x is None else f"{f2(x['median'])} / {f2(x['p99'])}"
+
+            def ratio(a, b):
+                if a is None or b is None:
+                    return None
+                return (a["median"] / b["median"], a["p99"] / b["p99"])
+
+            rp, rd = ratio(s[FULL_PAPER], s[DEC]), ratio(s[FULL_DIRECT], s[DEC])
+            if rp:
+                ratios["full_paper"].append((case, k) + rp)
+            if rd:
+                ratios["full_direct"].append((case, k) + rd)
+            if k == 10:
+                for c in (DEC, DEC_DIRECT):
+                    if s[c]:
+                        ratios["p99_dec_k10"].append((case, c, s[c]["p99"]))
+            pd = peer.get(("decomposed", case, "differential", k))
+            pf = peer.get(("full", case, "differential", k))
+
+            def peer_cells(p):
+                if p is None:
+                    return "–", "–"
+                c, o = p["casadi"], p["ours"]
+                return (f"{f2(c['median'])} / {f2(c['p99'])}",
+                        f"{c['median'] / o['median']:.2f}× / {c['p99'] / o['p99']:.2f}×")
+
+            pdc, pdr = peer_cells(pd)
+            pfc, pfr = peer_cells(pf)
+            paper = PAPER.get((case, k), ("–", "–"))
+            out.append(
+                f"| {case} | {k} | {paper[0]} / {paper[1]} | {mp(s[DEC])} | {mp(s[DEC_DIRECT])} | {mp(s[FULL_PAPER])} | "
+                f"{mp(s[FULL_DIRECT])} | {'–' if not rp else f'{rp[0]:.1f} / {rp[1]:.1f}'} | "
+                f"{'–' if not rd else f'{rd[0]:.1f} / {rd[1]:.1f}'} | {pdc} | {pdr} | {pfc} | {pfr} |"
+            )
+    for r in peer_rows:
+        if r["mode"] == "decomposed":
+            c, o = r["casadi"], r["ours"]
+            ratios["peer_dec"].append((r["case"], r["formulation"], r["k"], c["median"] / o["median"], c["p99"] / o["p99"]))
+    return "\n".join(out), ratios
+
+
+def table3_full(t3):
+    out = [
+        "| case | k | controller | solves (failed) | mean ± σ [ms] | median [ms] | p99 [ms] | max [ms] | "
+        "iterations median / max | ms per iteration (median) | median / decomposed (differential) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    base = {}
+    for r in t3:
+        s = st(r["seconds"])
+        if r["controller"] == DEC:
+            base[(r["case"], r["k"])] = s["median"]
+        it = sorted(r["iterations"])
+        it_med = it[len(it) // 2] if it else 0
+        per = [sec * 1e3 / i for sec, i in zip(r["seconds"], r["iterations"]) if i > 0]
+        b = base.get((r["case"], r["k"]))
+        out.append(
+            f"| {r['case']} | {r['k']} | {r['controller']} | {s['n']} ({r['failed']}) | {f2(s['mean'])} ± {f2(s['sd'])} | "
+            f"{f2(s['median'])} | {f2(s['p99'])} | {f2(s['max'])} | {it_med} / {max(it, default=0)} | "
+            f"{f2(quantile(per, 0.5))} | {f1(s['median'] / b) if b else '–'} |"
+        )
+    return "\n".join(out)
+
+
+def targets_section(ratios):
+    out = ["| target (issue 7) | measured in this run | status |", "|---|---|---|"]
+    fp = ratios["full_paper"]
+    if fp:
+        lo_m = min(fp, key=lambda r: r[2])
+        lo_p = min(fp, key=lambda r: r[3])
+        ok = all(r[2] >= 5 and r[3] >= 5 for r in fp)
+        out.append(
+            f"| full (paper) / decomposed ≥ 5 | median ratio {min(r[2] for r in fp):.1f}–{max(r[2] for r in fp):.1f} "
+            f"(lowest: {lo_m[0]}, k = {lo_m[1]}), p99 ratio {min(r[3] for r in fp):.1f}–{max(r[3] for r in fp):.1f} "
+            f"(lowest: {lo_p[0]}, k = {lo_p[1]}), over {len(fp)} case × k rows | {met(ok)} |"
+        )
+    pd = ratios["peer_dec"]
+    if pd:
+        worst_m = min(pd, key=lambda r: r[3])
+        worst_p = min(pd, key=lambda r: r[4])
+        ok = all(r[3] >= 5 and r[4] >= 5 for r in pd)
+        out.append(
+            f"| decomposed ≥ 5× faster than the CasADi peer (median and p99) | CasADi / ours: median "
+            f"{min(r[3] for r in pd):.2f}×–{max(r[3] for r in pd):.2f}×, p99 {min(r[4] for r in pd):.2f}×–{max(r[4] for r in pd):.2f}× "
+            f"over {len(pd)} runs (both formulations, k = 10, 20); lowest median {worst_m[3]:.2f}× ({worst_m[0]}, "
+            f"{worst_m[1]}, k = {worst_m[2]}), lowest p99 {worst_p[4]:.2f}× ({worst_p[0]}, {worst_p[1]}, k = {worst_p[2]}): "
+            f"short of 5× by a factor {5 / min(worst_m[3], worst_p[4]):.1f} at worst | {met(ok)} |"
+        )
+    p99 = ratios["p99_dec_k10"]
+    if p99:
+        d = [r for r in p99 if r[1] == DEC]
+        worst = max(d or p99, key=lambda r: r[2])
+        ok = all(r[2] <= 4.0 for r in d or p99)
+        cells = ", ".join(f"{r[0]} {f2(r[2])}" for r in d)
+        direct = ", ".join(f"{r[0]} {f2(r[2])}" for r in p99 if r[1] == DEC_DIRECT)
+        out.append(
+            f"| decomposed p99 ≤ 4 ms at k = 10, every case | decomposed (differential) p99 [ms]: {cells} "
+            f"(worst {worst[2] / 4.0:.1f}× the target); decomposed (direct): {direct} | {met(ok)} |"
+        )
+    return "\n".join(out)
+
+
+def peer_summary(peer):
+    if not peer:
+        return "The peer did not run."
+    rows = peer["rows"]
+    lines = []
+    for mode in ("decomposed", "full"):
+        rs = [r for r in rows if r["mode"] == mode]
+        if not rs:
+            continue
+        n = sum(r["n"] for r in rs)
+        compared = sum(r["compared"] for r in rs)
+        prec = sum(r["n_precision"] for r in rs)
+        loc = sum(r["n_local"] for r in rs)
+        ratio_m = [r["casadi"]["median"] / r["ours"]["median"] for r in rs]
+        ratio_p = [r["casadi"]["p99"] / r["ours"]["p99"] for r in rs]
+        worst_f = max(r["worst"]["model_f"] for r in rs)
+        worst_g = max(r["worst"]["model_g"] for r in rs)
+        lines.append(
+            f"- **{mode}**: {n} solves in {len(rs)} runs, {compared} with both converged and compared: "
+            f"{compared - prec - loc} within the direct tolerances (objective rel. 1e-6, primal 1e-5), {prec} at the same "
+            f"KKT point within termination precision, {loc} at another local optimum; models agree to "
+            f"{worst_f:.1e} (objective, rel.) and {worst_g:.1e} (constraints, scaled). CasADi / ours: median "
+            f"{min(ratio_m):.2f}×–{max(ratio_m):.2f}×, p99 {min(ratio_p):.2f}×–{max(ratio_p):.2f}×."
+        )
+    lines.append(f"- Mismatches (check failures): {len(peer['failures'])}.")
+    for note in peer.get("local", []):
+        lines.append(f"- Other local optimum: {note}")
+    return "\n".join(lines)
+
+
+def scaling_section(rows, img):
+    if not rows:
+        return "The scaling curves did not run."
+    out = [f"![solve time against k]({img}/scaling_k.svg)", "", f"![solve time against spheres]({img}/scaling_spheres.svg)", ""]
+    for axis, label in (("k", "fine intervals k"), ("spheres", "sphere slots (k = 10)")):
+        out += [f"| controller | {label} | solves | median [ms] | p99 [ms] | iterations median |", "|---|---|---|---|---|---|"]
+        for r in rows:
+            if r["axis"] == axis:
+                out.append(f"| {r['controller']} | {r['value']} | {r['solves']} | {f2(r['median_ms'])} | {f2(r['p99_ms'])} | {r['iterations_median']} |")
+        out.append("")
+    return "\n".join(out)
+
+
+CRITERION_TARGETS = {
+    "forward (tool pose)": 300.0,
+    "inverse (all branches)": 2000.0,
+    "plan with selection (paper motion, T = 1.5 s)": 50000.0,
+}
+
+
+def criterion_section(root):
+    rows = []
+    for path in sorted(glob.glob(os.path.join(root, "*", "*", "new", "estimates.json"))):
+        bench = load(path.replace("estimates.json", "benchmark.json"))
+        if bench is None or bench["group_id"] not in ("kinematics", "planner"):
+            continue
+        est = load(path)
+        rows.append((bench["group_id"], bench["function_id"], est["median"]["point_estimate"]))
+    if not rows:
+        return "The criterion benchmarks did not run."
+
+    def fmt(ns):
+        return f"{ns / 1e6:.2f} ms" if ns >= 1e6 else f"{ns / 1e3:.2f} µs" if ns >= 1e3 else f"{ns:.0f} ns"
+
+    out = ["| group | benchmark | median | target | median / target |", "|---|---|---|---|---|"]
+    for g, name, ns in rows:
+        t = CRITERION_TARGETS.get(name)
+        out.append(f"| {g} | {name} | {fmt(ns)} | {'≤ ' + fmt(t) if t else ''} | {f'{ns / t:.2f}' if t else ''} |")
+    return "\n".join(out)
+
+
+def rt_section(path):
+    if not os.path.exists(path):
+        return "rt_step did not run."
+    text = open(path).read()
+
+    def grab(pattern):
+        m = re.search(pattern, text)
+        return m.groups() if m else None
+
+    lat = grab(r"latency p50 ([\d.]+) us, p99 ([\d.]+) us, max ([\d.]+) us")
+    calls = grab(r"background step\(\): (\d+) calls after (\d+) warm-up, ([\d.]+) s wall")
+    heap = grab(r"inside step\(\): (\d+)")
+    status = grab(r"statuses: (.*)")
+    fifo = grab(r"calling thread: (.*)")
+    out = ["| quantity | value | target |", "|---|---|---|"]
+    if calls:
+        out.append(f"| calls (after warm-up) | {int(calls[0]):,} (after {int(calls[1]):,}), {calls[2]} s wall | |")
+    if fifo:
+        out.append(f"| calling thread | {fifo[0]} | |")
+    if heap:
+        out.append(f"| heap calls inside `step()` | **{heap[0]}** | 0 |")
+    if lat:
+        out += [f"| latency p50 | {lat[0]} µs | |", f"| latency p99 | {lat[1]} µs | ≤ 50 µs |", f"| latency max | {lat[2]} µs | ≤ 1 ms |"]
+    if status:
+        out.append(f"| statuses | {status[0]} | |")
+    return "\n".join(out)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dir", required=True)
+    ap.add_argument("--peer", required=True)
+    ap.add_argument("--criterion", required=True)
+    ap.add_argument("--command", required=True)
+    ap.add_argument("--img", default="img")
+    ap.add_argument("--out", required=True)
+    a = ap.parse_args()
+    d = a.dir
+    t3 = load(os.path.join(d, "table3.json"), [])
+    peer = load(a.peer)
+    m0 = load(os.path.join(d, "machine_start.json"), {})
+    m1 = load(os.path.join(d, "machine_end.json"), {})
+    commit = open(os.path.join(d, "commit.txt")).read().split()
+    seconds = int(open(os.path.join(d, "seconds.txt")).read())
+    peer_table_path = os.path.join(os.path.dirname(a.peer), "table.md")
+    peer_table = open(peer_table_path).read().strip() if os.path.exists(peer_table_path) else ""
+    t3_side, ratios = table3_section(t3, peer["rows"] if peer else [])
+    img = a.img
+    if os.path.isabs(img):
+        img = os.path.relpath(img, os.path.dirname(os.path.abspath(a.out)))
+    else:
+        img = os.path.relpath(os.path.abspath(img), os.path.dirname(os.path.abspath(a.out)))
+    values = {
+        "command": a.command,
+        "date": m0.get("date", "?"),
+        "date_end": m1.get("date", "?"),
+        "runtime": f"{seconds // 60} min {seconds % 60} s",
+        "commit": commit[0][:12] + (" (with uncommitted changes)" if "dirty" in commit else ""),
+        "cpu": m0.get("cpu", "?"),
+        "nproc": str(m0.get("nproc", "?")),
+        "load_start": m0.get("loadavg", "?"),
+        "load_end": m1.get("loadavg", "?"),
+        "casadi": peer.get("casadi", "?") if peer else "?",
+        "targets": targets_section(ratios),
+        "table3": t3_side,
+        "table3_full": table3_full(t3),
+        "peer_summary": peer_summary(peer),
+        "peer_table": peer_table,
+        "scaling": scaling_section(load(os.path.join(d, "scaling.json"), []), img),
+        "criterion": criterion_section(a.criterion),
+        "rt_step": rt_section(os.path.join(d, "rt_step.txt")),
+    }
+    template = open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "benchmarks_template.md")).read()
+
+    def sub(m):
+        return values[m.group(1)]
+
+    text = re.sub(r"\{\{(\w+)\}\}", sub, template)
+    with open(a.out, "w") as fh:
+        fh.write(text)
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
