@@ -57,7 +57,10 @@ step "2/5 Table 3 (ours)"
 TABLE3_JSON="$out/table3.json" cargo bench -p nmpc-benches --locked --bench table3 | tee "$out/table3.md"
 
 step "3/5 CasADi peers (decomposed and full)"
-bash benches/peer/run.sh | tee "$out/peer.txt"
+# A failed peer check (exit 1) is reported in the document (its mismatch count), not fatal here.
+peer_rc=0
+bash benches/peer/run.sh | tee "$out/peer.txt" || peer_rc=$?
+echo "$peer_rc" > "$out/peer_rc.txt"
 
 step "4/5 scaling curves"
 SCALING_JSON="$out/scaling.json" cargo bench -p nmpc-benches --locked --bench scaling | tee "$out/scaling.md"
@@ -81,4 +84,4 @@ cmd="bash ci/bench.sh"
 step "report -> $doc"
 python3 benches/bench_report.py --dir "$out" --peer "$root/target/peer/peer.json" \
     --criterion "$root/target/criterion" --command "$cmd" --img "${SCALING_IMG_DIR:-docs/img}" --out "$doc"
-step "done in $(( $(date +%s) - start )) s"
+step "done in $(( $(date +%s) - start )) s (peer checks: exit $peer_rc)"

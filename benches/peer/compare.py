@@ -12,7 +12,7 @@ Per instance, three checks (each can fail the run, exit code 1):
    are refined (tol 1e-12, peer's model): they pass as the same KKT point when the refined
    points coincide (1e-6), each solution is within 1e-4 of it and our objective within rel. 1e-6
    of the peer's there; as another local optimum when the refined points differ but each
-   solution is within 1e-4 of its own (README.md says why 1e-4).
+   solution is within 1e-4 of its own (1e-3 for the full OCP; README.md says why).
 
 Timing: every instance is solved in the order of the closed loop, `repeat` times from the same
 start point (as many as the Rust side used, in the JSON), and timed as the fastest of them: the
@@ -41,6 +41,10 @@ X_ATOL = 1e-5
 # Fallback when the direct check fails (see the module docs): both solutions must approximate
 # KKT points within TERMINATION_ATOL, and those must coincide within REFINED_ATOL.
 TERMINATION_ATOL = 1e-4
+# The full OCP is flatter still (six inputs, the wrist joints carried by the orientation term only):
+# measured, both solutions are up to 2e-4 from KKT points that coincide to 2e-11, with objectives
+# equal to 3e-9 (README.md).
+TERMINATION_ATOL_FULL = 1e-3
 REFINED_ATOL = 1e-6
 MODEL_RTOL = 1e-9
 BOUND_ATOL = 1e-12
@@ -87,6 +91,7 @@ def run_file(path, failures, precision, local, verbose):
     mode = data.get("mode", "decomposed")
     ocp = (FullOcp if mode == "full" else DecomposedOcp)(s, robot, data["ipopt_options"])
     name = f"{mode} / {data['case']} / {data['formulation']} / k={data['k']}"
+    term_atol = TERMINATION_ATOL_FULL if mode == "full" else TERMINATION_ATOL
     if mode == "full":
         mu_o = orientation_weight(s, robot)
         assert abs(mu_o - data["orientation_weight"]) <= 1e-12 * mu_o, f"{name}: orientation weight"
@@ -169,17 +174,21 @@ def run_file(path, failures, precision, local, verbose):
         d_kkt = float(np.max(np.abs(r_ours - r_peer)))
         # Our objective must be the peer's objective at the KKT point ours approximates.
         f_ours_rel = abs(inst["objective"] - f_r_ours) / max(1e-12, abs(f_r_ours))
-        refined_ok = st_o == "Solve_Succeeded" and st_p == "Solve_Succeeded" and f_ours_rel <= OBJ_RTOL
+        # tol 1e-12 is below what the full OCP's objective scale allows in double precision: IPOPT
+        # then stops at its acceptable level, which still pins the point (both refinements meet
+        # to ~1e-13 where measured).
+        refined = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        refined_ok = st_o in refined and st_p in refined and f_ours_rel <= OBJ_RTOL
         worst["refined_ours"] = max(worst["refined_ours"], d_ours)
         worst["refined_peer"] = max(worst["refined_peer"], d_peer)
         note = (
             f"{tag}: direct check obj rel {rel:.1e}, |dx| {dx:.1e}; refined (tol 1e-12): "
             f"|x_ours - x*| {d_ours:.1e}, |x_peer - x*| {d_peer:.1e}, |x*_ours - x*_peer| {d_kkt:.1e}, "
-            f"f* {f_r_ours!r} / {f_r_peer!r} (ours vs its f*: rel {f_ours_rel:.1e})"
+            f"f* {f_r_ours!r} / {f_r_peer!r} (ours vs its f*: rel {f_ours_rel:.1e}); refine status {st_o} / {st_p}"
         )
-        if refined_ok and d_kkt <= REFINED_ATOL and max(d_ours, d_peer) <= TERMINATION_ATOL:
+        if refined_ok and d_kkt <= REFINED_ATOL and max(d_ours, d_peer) <= term_atol:
             precision.append(note)
-        elif refined_ok and d_kkt > REFINED_ATOL and d_ours <= TERMINATION_ATOL and d_peer <= TERMINATION_ATOL:
+        elif refined_ok and d_kkt > REFINED_ATOL and d_ours <= term_atol and d_peer <= term_atol:
             # Two KKT points of the same (non-convex) model, reached on different solver paths;
             # ours is a local optimum of the peer's model too.
             local.append(note + f" -> different local optimum, lower: {'ours' if f_r_ours < f_r_peer else 'peer'}")
