@@ -304,6 +304,7 @@ def main():
     ap.add_argument("--command", required=True)
     ap.add_argument("--img", default="img")
     ap.add_argument("--out", required=True)
+    ap.add_argument("--note", default="", help="a sentence on how this run deviates from the plain command")
     a = ap.parse_args()
     d = a.dir
     t3 = load(os.path.join(d, "table3.json"), [])
@@ -331,6 +332,7 @@ def main():
         "load_start": m0.get("loadavg", "?"),
         "load_end": m1.get("loadavg", "?"),
         "casadi": peer.get("casadi", "?") if peer else "?",
+        "note": f"\n>\n> **Note.** {a.note}" if a.note else "",
         "targets": targets_section(ratios),
         "table3": t3_side,
         "table3_full": table3_full(t3),

@@ -46,6 +46,9 @@ machine() {
 step() { echo "== $(date -u +%H:%M:%S) $*"; }
 
 machine > "$out/machine_start.json"
+# The commit measured is the one at the start (and whether the tree differed from it then).
+git rev-parse HEAD > "$out/commit.txt"
+if ! git diff --quiet HEAD -- crates benches ci; then echo "dirty" >> "$out/commit.txt"; fi
 step "build"
 cargo bench -p nmpc-benches --no-run --locked 2>&1 | tail -1
 
@@ -76,8 +79,6 @@ gcc -std=c11 -O2 -Wall -Wextra -Werror $(pkg-config --cflags nmpc_decomp) exampl
 "$work/rt_step" "$RT_CALLS" | tee "$out/rt_step.txt"
 
 machine > "$out/machine_end.json"
-git rev-parse HEAD > "$out/commit.txt"
-if ! git diff --quiet HEAD -- crates benches ci; then echo "dirty" >> "$out/commit.txt"; fi
 echo $(( $(date +%s) - start )) > "$out/seconds.txt"
 cmd="bash ci/bench.sh"
 [ "$quick" = 1 ] && cmd="BENCH_QUICK=1 bash ci/bench.sh"
