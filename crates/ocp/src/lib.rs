@@ -8,13 +8,15 @@
 //! * [`envelope`]: the limit envelope every command passes at the robot cycle;
 //! * [`orientation`]: the Jacobian-transpose controller, eqs. (11)–(13);
 //! * [`reference`](mod@reference): what the NMPC tracks (a plan, a user trajectory, or a hold);
-//! * [`nmpc`]: the receding-horizon [`Controller`] (the Rust API);
+//! * [`nmpc`]: the receding-horizon [`Controller`] (the Rust API): solve when due, then
+//!   [`cycle`]: the [`CycleController`] that follows the adopted [`Plan`] every robot cycle;
 //! * [`full`]: the full 6-DOF NMPC baselines of Table 3 and [`AnyController`], which runs any
 //!   [`ControllerMode`];
 //! * [`settings`], [`error`].
 #![deny(missing_docs)]
 
 pub mod config;
+pub mod cycle;
 pub mod derivatives;
 pub mod envelope;
 pub mod error;
@@ -27,6 +29,7 @@ pub mod reference;
 pub mod settings;
 
 pub use config::{Config, ExecutionMode};
+pub use cycle::{CommandState, CycleController, Plan, Setup};
 pub use error::{Error, Result};
 pub use full::{AnyController, ControllerMode, FullController};
 pub use nmpc::{Controller, ControllerSettings, StepInfo, flags, solver_options};

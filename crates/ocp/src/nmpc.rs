@@ -28,16 +28,15 @@
 //! constraints soft ([`flags::SOFT_CONSTRAINT`]): the exact penalty drives the wrist point out as
 //! fast as the limits allow, instead of making the OCP infeasible.
 
-use crate::envelope::LimitEnvelope;
+use crate::cycle::{CommandState, CycleController, Plan, Setup};
 use crate::error::{Error, Result};
 use crate::ipopt::{OptionValue, Point, SolveReport, SolveStatus, Solver};
-use crate::orientation::OrientationController;
 use crate::problem::{Problem, Sphere};
 use crate::reference::{Reference, SampledTrajectory};
 use crate::settings::OcpSettings;
 use nalgebra::{Isometry3, SVector, Vector3, Vector6};
-use nmpc_kinematics::{Robot, join, orientation_error, same_hemisphere, split};
-use nmpc_planner::{JointState, Planner};
+use nmpc_kinematics::{Robot, orientation_error, same_hemisphere, split};
+use nmpc_planner::Planner;
 use serde::Deserialize;
 use std::time::{Duration, Instant};
 
@@ -262,33 +261,34 @@ impl<const N: usize> Solution<N> {
     }
 }
 
-/// The decomposed NMPC controller of one robot.
+/// The decomposed NMPC controller of one robot: the solve half (the OCP and its warm starts)
+/// and the cycle half ([`CycleController`]) that follows the adopted [`Plan`].
 pub struct Controller {
-    robot: Robot,
     planner: Planner,
+    core: SolveCore,
+    /// The cycle half; its set-up is the one the solves read.
+    cycle: CycleController,
+    /// The latest solve's result: the adopted solution and the report.
+    plan: Plan,
+    next_solve: f64,
+}
+
+/// The solve half: the OCP, the warm start, the ids of the plans.
+struct SolveCore {
+    robot: Robot,
     settings: ControllerSettings,
     solver: Solver<Problem>,
-    envelope: LimitEnvelope,
-    orientation: OrientationController,
-    reference: Reference,
-    obstacles: Vec<Sphere>,
-    band: (f64, f64),
-    solution: Option<Solution<3>>,
-    scratch: Solution<3>,
-    /// The last solve's primal-dual point that was adopted, and a buffer to shift it into.
+    /// The last adopted solve's primal-dual point and its start time.
     good_point: Option<Point>,
+    good_t0: f64,
     reference_buffer: Vec<Vector3<f64>>,
-    next_solve: f64,
     failures: u32,
-    last_time: f64,
-    last_report: Option<SolveReport>,
+    next_id: u64,
+    report_seq: u64,
 }
 
 /// Slack above which a sphere constraint counts as violated, m².
 const SLACK_ACTIVE: f64 = 1e-6;
-/// Difference between the requested and the emitted command above which [`flags::LIMITED`] is
-/// raised, rad (about 0.05 mm at the tool of the TX2-90).
-const LIMITED_REPORT: f64 = 1e-4;
 
 impl Controller {
     /// A controller for `robot`, at rest at `q`, time 0.
@@ -300,31 +300,24 @@ impl Controller {
         let planner = Planner::new(robot.clone(), settings.planner)?;
         let problem = Problem::new(robot.clone(), settings.ocp)?;
         let solver = Solver::new(problem, &solver_options(&settings.ocp))?;
-        let envelope = LimitEnvelope::new(robot.limits(), settings.cycle).map_err(|e| Error::InvalidSettings {
-            field: "controller.cycle",
-            problem: e.to_string(),
-        })?;
+        let cycle = CycleController::new(robot.clone(), settings.clone(), q)?;
         let k = settings.ocp.intervals + settings.ocp.tail_intervals;
-        let empty = Solution::empty(settings.ocp.intervals, k);
         let mut c = Self {
-            orientation: OrientationController::new(settings.orientation_gain)
-                .with_braking(split(&robot.limits().acceleration).1 * settings.orientation_braking),
-            robot,
             planner,
-            solver,
-            envelope,
-            reference: Reference::Hold(*q),
-            obstacles: Vec::with_capacity(settings.ocp.max_spheres),
-            band: (f64::NEG_INFINITY, f64::INFINITY),
-            solution: None,
-            scratch: empty,
-            good_point: None,
-            reference_buffer: vec![Vector3::zeros(); k],
+            plan: Plan::new(&settings),
+            cycle,
+            core: SolveCore {
+                robot,
+                solver,
+                good_point: None,
+                good_t0: 0.0,
+                reference_buffer: vec![Vector3::zeros(); k],
+                failures: 0,
+                next_id: 1,
+                report_seq: 0,
+                settings,
+            },
             next_solve: 0.0,
-            failures: 0,
-            last_time: f64::NEG_INFINITY,
-            last_report: None,
-            settings,
         };
         c.reset(0.0, q)?;
         Ok(c)
@@ -332,28 +325,39 @@ impl Controller {
 
     /// The robot.
     pub fn robot(&self) -> &Robot {
-        &self.robot
+        &self.core.robot
     }
 
     /// The settings.
     pub fn settings(&self) -> &ControllerSettings {
-        &self.settings
+        &self.core.settings
     }
 
     /// The last command (the envelope's position).
     pub fn command(&self) -> Vector6<f64> {
-        self.envelope.position()
+        self.cycle.state().q
+    }
+
+    /// The command state after the last command.
+    pub fn state(&self) -> CommandState {
+        self.cycle.state()
     }
 
     /// The adopted OCP solution: its start time and the predicted arm joints `q_κ`,
     /// `κ = 0..=k` (for plots and diagnostics).
     pub fn prediction(&self) -> Option<(f64, &[Vector3<f64>])> {
-        self.solution.as_ref().map(|s| (s.t0, s.q.as_slice()))
+        let plan = self.cycle.plan();
+        (plan.id != 0).then(|| (plan.solution.t0, plan.solution.q.as_slice()))
     }
 
     /// The reference being tracked.
     pub fn reference(&self) -> &Reference {
-        &self.reference
+        &self.cycle.setup().reference
+    }
+
+    /// The set-up the solves are for.
+    pub fn setup(&self) -> &Setup {
+        self.cycle.setup()
     }
 
     /// At rest at `q` at time `t`: holds `q`, forgets solutions and warm starts.
@@ -361,23 +365,39 @@ impl Controller {
     /// # Errors
     /// [`Error::NotFinite`]; [`Error::InvalidSettings`] (field `q`) outside the joint bounds.
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
-        if !t.is_finite() || !q.iter().all(|v| v.is_finite()) {
-            return Err(Error::NotFinite { what: "reset state" });
-        }
-        if !self.robot.limits().contains(q, 0.0) {
-            return Err(Error::InvalidSettings {
-                field: "q",
-                problem: format!("{q} is outside the joint bounds"),
-            });
-        }
-        self.envelope.reset(q);
-        self.reference = Reference::Hold(*q);
-        self.solution = None;
-        self.good_point = None;
-        self.failures = 0;
+        self.cycle.reset(t, q)?;
+        self.plan.id = 0;
+        self.forget();
         self.next_solve = t;
-        self.last_time = t;
         Ok(())
+    }
+
+    /// Forgets the warm start: the next solve starts cold.
+    pub fn forget(&mut self) {
+        self.core.good_point = None;
+        self.core.failures = 0;
+    }
+
+    /// Replaces the set-up the solves are for (a solver thread's copy of a set-up made
+    /// elsewhere), keeping the state and the warm start.
+    pub fn install(&mut self, setup: Setup) {
+        *self.cycle.setup_mut() = setup;
+    }
+
+    /// The reference of a motion to the tool pose `goal` from the command state `start`, starting
+    /// at `t_start`; `duration = None` takes the shortest duration within the limits.
+    ///
+    /// # Errors
+    /// [`Error::Planner`] (unreachable, no branch, limits).
+    pub fn plan_goal(
+        planner: &Planner,
+        start: &CommandState,
+        goal: &Isometry3<f64>,
+        t_start: f64,
+        duration: Option<f64>,
+    ) -> Result<Reference> {
+        let plan = planner.plan(&start.joint_state(), goal, t_start, duration)?;
+        Ok(Reference::Plan(Box::new(plan)))
     }
 
     /// Plans a motion to the tool pose `goal` from the current command state, starting at
@@ -386,20 +406,14 @@ impl Controller {
     /// # Errors
     /// [`Error::Planner`] (unreachable, no branch, limits) — the current reference is kept.
     pub fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> Result<()> {
-        let start = JointState {
-            position: self.envelope.position(),
-            velocity: self.envelope.velocity(),
-            acceleration: self.envelope.acceleration(),
-            jerk: Vector6::zeros(),
-        };
-        let plan = self.planner.plan(&start, goal, t_start, duration)?;
-        self.reference = Reference::Plan(Box::new(plan));
+        let reference = Self::plan_goal(&self.planner, &self.cycle.state(), goal, t_start, duration)?;
+        self.next_epoch().reference = reference;
         Ok(())
     }
 
     /// Tracks a user-supplied joint trajectory.
     pub fn set_reference(&mut self, reference: SampledTrajectory) {
-        self.reference = Reference::Samples(reference);
+        self.next_epoch().reference = Reference::Samples(reference);
     }
 
     /// Replaces the obstacle set; centres are valid at `t`, and move with their velocities.
@@ -408,7 +422,10 @@ impl Controller {
     /// [`Error::TooManyObstacles`], [`Error::NotFinite`], [`Error::InvalidObstacle`]; the set is
     /// unchanged then.
     pub fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<()> {
-        replace_obstacles(&mut self.obstacles, self.settings.ocp.max_spheres, t, spheres)
+        let slots = self.core.settings.ocp.max_spheres;
+        self.cycle.setup_mut().set_obstacles(slots, t, spheres)?;
+        self.next_epoch();
+        Ok(())
     }
 
     /// Sets the wrist height band (10g), `z_min ≤ p_z ≤ z_max` (use ±∞ for none).
@@ -417,127 +434,89 @@ impl Controller {
     /// [`Error::NotFinite`] for NaN, [`Error::InvalidSettings`] when `z_min > z_max` or the
     /// problem was built without band rows.
     pub fn set_height_band(&mut self, z_min: f64, z_max: f64) -> Result<()> {
-        check_band(z_min, z_max, self.settings.ocp.height_band)?;
-        self.band = (z_min, z_max);
+        let rows = self.core.settings.ocp.height_band;
+        self.cycle.setup_mut().set_height_band(z_min, z_max, rows)?;
+        self.next_epoch();
         Ok(())
     }
 
+    fn next_epoch(&mut self) -> &mut Setup {
+        let setup = self.cycle.setup_mut();
+        setup.epoch += 1;
+        setup
+    }
+
     /// One robot cycle at time `t` with the measured joints: returns the command for `t + cycle`.
+    /// Solves the OCP from the command state when the control horizon is due
+    /// ([`solve_from`](Self::solve_from)), then runs the cycle half ([`CycleController::step`]).
     ///
     /// # Errors
     /// [`Error::NotFinite`] for NaN/inf in `t` or `q_measured`, or a `t` earlier than the last
     /// step; the previous command is held (nothing changes).
     pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<(Vector6<f64>, StepInfo)> {
-        if !t.is_finite() || !q_measured.iter().all(|v| v.is_finite()) {
-            return Err(Error::NotFinite { what: "step input" });
-        }
-        if t < self.last_time {
-            return Err(Error::InvalidSettings {
-                field: "t",
-                problem: format!("time {t} s is before the last step {} s", self.last_time),
-            });
-        }
-        self.last_time = t;
-        let mut flags = 0;
-        let deviation = (q_measured - self.envelope.position()).amax();
-        if deviation > self.settings.deviation_tolerance {
-            flags |= flags::DEVIATION;
-        }
-        let mut solved = false;
-        if self.solution.is_none() || t >= self.next_solve - 1e-12 {
-            let (adopted, f) = self.solve(t);
-            solved = adopted;
-            flags |= f;
-            self.next_solve = if adopted {
-                t + self.settings.control_horizon
-            } else {
-                t + self.settings.cycle
+        self.cycle.check(t, q_measured)?;
+        if self.plan.id == 0 || t >= self.next_solve - 1e-12 {
+            let state = CommandState {
+                t,
+                ..self.cycle.state()
             };
-            if !adopted && self.solution.is_some() {
-                flags |= flags::FALLBACK;
-            }
-        } else if self.failures > 0 {
-            flags |= flags::FALLBACK;
+            let (adopted, _) = self.core.solve(self.cycle.setup(), &state, &mut self.plan);
+            let s = &self.core.settings;
+            self.next_solve = t + if adopted { s.control_horizon } else { s.cycle };
         }
-
-        let cycle = self.settings.cycle;
-        let t_next = t + cycle;
-        let target = self.solution.as_ref().and_then(|s| s.at(t_next, self.settings.ocp.dt));
-        let desired = self.reference.tool_pose(&self.robot, t_next);
-        let step = match target {
-            Some((q_m, u, acc)) => {
-                if self.solution.as_ref().is_some_and(|s| s.soft) {
-                    flags |= flags::SOFT_CONSTRAINT;
-                }
-                let (_, q_o) = split(&self.envelope.position());
-                let o = self.orientation.rate(&self.robot, &q_m, &q_o, &desired.rotation);
-                let rate = if self.settings.orientation_feedforward {
-                    o.rate + split(&self.reference.velocity(t_next)).1
-                } else {
-                    o.rate
-                };
-                let target = join(&q_m, &(q_o + rate * cycle));
-                let step =
-                    self.envelope
-                        .step_with_acceleration(&target, &join(&u, &rate), &join(&acc, &Vector3::zeros()));
-                // Splicing a new solution onto the running command costs the envelope a few
-                // 1e-5 rad; only a real intervention is reported.
-                if (step.q - target).amax() > LIMITED_REPORT {
-                    flags |= flags::LIMITED;
-                }
-                step
-            }
-            None => {
-                flags |= flags::STOPPING;
-                self.envelope.stop()
-            }
-        };
-        let info = self.info(t_next, &step.q, &desired, solved, flags);
-        Ok((step.q, info))
+        self.cycle.step(t, q_measured, Some(&self.plan))
     }
 
-    fn info(&self, t: f64, q: &Vector6<f64>, desired: &Isometry3<f64>, solved: bool, flags: u32) -> StepInfo {
-        step_info(
-            &self.robot,
-            &self.obstacles,
-            self.last_report,
-            (t, q, desired),
-            solved,
-            flags,
-        )
+    /// Solves the OCP for the current set-up from the command `state` (its time is the start of
+    /// the horizon). Always writes the report into `out` (a new [`Plan::report_seq`]); on success
+    /// also the solution, a new id, `from = state.plan` and the set-up's epoch. Returns whether the
+    /// solution was adopted, and the flags of the solve.
+    pub fn solve_from(&mut self, state: &CommandState, out: &mut Plan) -> (bool, u32) {
+        self.core.solve(self.cycle.setup(), state, out)
+    }
+}
+
+impl SolveCore {
+    fn solve(&mut self, setup: &Setup, state: &CommandState, out: &mut Plan) -> (bool, u32) {
+        let (adopted, flags, report) = self.run(setup, state, out);
+        self.report_seq += 1;
+        out.report_seq = self.report_seq;
+        out.report = report.or(out.report);
+        out.flags = flags;
+        out.solved = adopted;
+        (adopted, flags)
     }
 
-    /// Solves the OCP from the command state at `t`; returns whether the result was adopted and
-    /// the flags of the solve.
-    fn solve(&mut self, t: f64) -> (bool, u32) {
+    fn run(&mut self, setup: &Setup, state: &CommandState, out: &mut Plan) -> (bool, u32, Option<SolveReport>) {
         let mut flags = 0;
+        let t = state.t;
         let dt = self.settings.ocp.dt;
-        let (q0, _) = split(&self.envelope.position());
+        let (q0, _) = split(&state.q);
         // The inputs before the horizon, consistent with the executed command (the B-spline
         // relations at the start of a horizon: velocity ½(u_{-1} + u_0), acceleration
         // (u_0 - u_{-1}) / dt), so that the OCP continues what the robot is doing even when the
         // envelope had to depart from the last plan.
-        let (v, _) = split(&self.envelope.velocity());
-        let (a, _) = split(&self.envelope.acceleration());
+        let (v, _) = split(&state.v);
+        let (a, _) = split(&state.a);
         let u1 = v - a * (0.5 * dt);
         let u_prev = [u1, u1 - a * dt];
         let tau = self.solver.nlp().stage_times();
         for (r, tau) in self.reference_buffer.iter_mut().zip(&tau[1..]) {
-            *r = self.reference.wrist_point(&self.robot, t + tau);
+            *r = setup.reference.wrist_point(&self.robot, t + tau);
         }
         let set =
             self.solver
                 .nlp_mut()
-                .set_instance(t, &q0, &u_prev, &self.reference_buffer, &self.obstacles, self.band);
+                .set_instance(t, &q0, &u_prev, &self.reference_buffer, &setup.obstacles, setup.band);
         // The first input continues the executed command: velocity ½(u_{-1} + u_0) = v and
         // acceleration (u_0 - u_{-1}) / dt = a at the splice.
         let set = set.and_then(|()| self.solver.nlp_mut().fix_first_input(&(u1 + a * dt)));
         if set.is_err() {
-            return (false, flags::SOLVER_FAILED);
+            return (false, flags::SOLVER_FAILED, None);
         }
-        let warm = match (&self.good_point, &self.solution) {
-            (Some(good), Some(sol)) if self.failures < self.settings.max_failures => {
-                let shift = ((t - sol.t0) / dt).round().max(0.0) as usize;
+        let warm = match &self.good_point {
+            Some(good) if self.failures < self.settings.max_failures => {
+                let shift = ((t - self.good_t0) / dt).round().max(0.0) as usize;
                 let mut target = std::mem::replace(self.solver.point_mut(), Point::empty());
                 self.solver.nlp().shift_point(good, &mut target, shift);
                 *self.solver.point_mut() = target;
@@ -547,49 +526,50 @@ impl Controller {
         };
         if !warm {
             flags |= flags::COLD_START;
-            self.cold_guess(t, &q0);
+            self.cold_guess(&setup.reference, t, &q0);
         }
         // Tell IPOPT whether the duals are worth anything (pre-built option strings: no
         // allocation per solve).
         self.solver.set_warm_start(warm);
         let report = self.solver.solve(deadline(&self.settings));
-        self.last_report = Some(report);
         match report.status {
             SolveStatus::Converged | SolveStatus::Acceptable => {
-                self.adopt(t);
+                self.adopt(t, state.plan, setup.epoch, out);
                 self.failures = 0;
-                (true, flags)
+                (true, flags, Some(report))
             }
             status => {
                 self.failures += 1;
                 flags |= failure_flag(status);
-                (false, flags)
+                (false, flags, Some(report))
             }
         }
     }
 
-    /// Copies the solver's result into the adopted solution and keeps it as the next warm start.
-    fn adopt(&mut self, t: f64) {
+    /// Copies the solver's result into `out` and keeps it as the next warm start.
+    fn adopt(&mut self, t: f64, from: u64, epoch: u64, out: &mut Plan) {
         let problem = self.solver.nlp();
         let x = &self.solver.point().x;
-        problem.read_solution(x, &mut self.scratch.q, &mut self.scratch.u);
-        self.scratch.soft = problem.max_slack(x) > SLACK_ACTIVE;
-        self.scratch.t0 = t;
-        self.scratch.u_before = problem.instance().u_prev[0];
-        match &mut self.solution {
-            Some(s) => std::mem::swap(s, &mut self.scratch),
-            None => self.solution = Some(self.scratch.clone()),
-        }
+        let s = &mut out.solution;
+        problem.read_solution(x, &mut s.q, &mut s.u);
+        s.soft = problem.max_slack(x) > SLACK_ACTIVE;
+        s.t0 = t;
+        s.u_before = problem.instance().u_prev[0];
+        out.id = self.next_id;
+        self.next_id += 1;
+        out.from = from;
+        out.epoch = epoch;
         match &mut self.good_point {
             Some(g) => g.copy_from(self.solver.point()),
             None => self.good_point = Some(self.solver.point().clone()),
         }
+        self.good_t0 = t;
     }
 
     /// The initial guess from the reference, shifted to start at the current command.
-    fn cold_guess(&mut self, t: f64, q0: &Vector3<f64>) {
+    fn cold_guess(&mut self, reference: &Reference, t: f64, q0: &Vector3<f64>) {
         let k = self.solver.nlp().intervals();
-        let (r0, _) = split(&self.reference.position(t));
+        let (r0, _) = split(&reference.position(t));
         let lim = self.robot.limits();
         let mut q = [Vector3::zeros(); 2];
         let mut point = std::mem::replace(self.solver.point_mut(), Point::empty());
@@ -598,7 +578,7 @@ impl Controller {
         point.lambda.fill(0.0);
         for kappa in 0..=k {
             let tau = self.solver.nlp().stage_times();
-            let (r, _) = split(&self.reference.position(t + tau[kappa]));
+            let (r, _) = split(&reference.position(t + tau[kappa]));
             q[kappa % 2] =
                 Vector3::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]));
             if kappa > 0 {

@@ -1,0 +1,507 @@
+//! The cycle half of the NMPC of Section 3.2: what happens every robot cycle between two OCP
+//! solves, split from the solve half so that a solver thread can run the solves.
+//!
+//! A [`CycleController`] follows one adopted [`Plan`] (an OCP solution on the grid from `t0`):
+//! every cycle it reads the arm command `q_m` off the plan's input B-spline, integrates the
+//! orientation controller (13) for the wrist, and passes both through the [`LimitEnvelope`].
+//! [`Controller::step`](crate::Controller::step) is "solve when due, then this"; the background
+//! mode of the C ABI runs the same two halves on two threads.
+//!
+//! **Hand-over.** A plan is adopted when it is new (its id differs from the one followed), covers
+//! the next command time, was solved from the state predicted off the plan being followed
+//! ([`Plan::from`] equals that plan's id, 0 for none), and was solved for the current set-up
+//! ([`Setup::epoch`]), or for the one staged by [`CycleController::stage`], which then replaces
+//! the current one. Anything else is ignored, so a stale plan can never splice a command stream
+//! it was not predicted from. When the followed plan's fine horizon runs out, the envelope stops
+//! the arm ([`flags::STOPPING`]); the set-up (the goal) is kept.
+
+use crate::envelope::LimitEnvelope;
+use crate::error::{Error, Result};
+use crate::ipopt::SolveReport;
+use crate::nmpc::{ControllerSettings, Solution, StepInfo, check_band, flags, replace_obstacles, step_info};
+use crate::orientation::OrientationController;
+use crate::problem::Sphere;
+use crate::reference::Reference;
+use nalgebra::{Vector3, Vector6};
+use nmpc_kinematics::{Robot, join, split};
+use nmpc_planner::JointState;
+
+/// Difference between the requested and the emitted command above which [`flags::LIMITED`] is
+/// raised, rad (about 0.05 mm at the tool of the TX2-90).
+const LIMITED_REPORT: f64 = 1e-4;
+
+/// The command state: the envelope's state after the command for time `t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandState {
+    /// Time of the command, s.
+    pub t: f64,
+    /// Joints, rad.
+    pub q: Vector6<f64>,
+    /// Velocity in discrete differences, rad/s.
+    pub v: Vector6<f64>,
+    /// Acceleration in discrete differences, rad/s².
+    pub a: Vector6<f64>,
+    /// Id of the plan being followed (0: none).
+    pub plan: u64,
+    /// The followed plan covers `t` (false while stopping after a miss, or without a plan).
+    pub covered: bool,
+}
+
+impl CommandState {
+    /// At rest at `q` at time `t`, following no plan.
+    pub fn rest(t: f64, q: &Vector6<f64>) -> Self {
+        Self {
+            t,
+            q: *q,
+            v: Vector6::zeros(),
+            a: Vector6::zeros(),
+            plan: 0,
+            covered: false,
+        }
+    }
+
+    /// Whether velocity and acceleration are zero.
+    pub fn is_at_rest(&self) -> bool {
+        self.v == Vector6::zeros() && self.a == Vector6::zeros()
+    }
+
+    /// The state as the planner's start.
+    pub fn joint_state(&self) -> JointState {
+        JointState {
+            position: self.q,
+            velocity: self.v,
+            acceleration: self.a,
+            jerk: Vector6::zeros(),
+        }
+    }
+}
+
+/// What the OCP is solved for: the reference, the obstacles and the height band, numbered by an
+/// epoch that every [`Plan`] carries.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    /// The reference tracked.
+    pub reference: Reference,
+    /// The obstacles (at most `ocp.max_spheres`).
+    pub obstacles: Vec<Sphere>,
+    /// Wrist height band (10g), m.
+    pub band: (f64, f64),
+    /// Number of this set-up; plans solved for another epoch are not adopted.
+    pub epoch: u64,
+}
+
+impl Setup {
+    /// Replaces the obstacles by `spheres` (centres valid at `t`), at most `slots`.
+    ///
+    /// # Errors
+    /// As [`Controller::set_obstacles`](crate::Controller::set_obstacles); unchanged then.
+    pub fn set_obstacles(&mut self, slots: usize, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<()> {
+        replace_obstacles(&mut self.obstacles, slots, t, spheres)
+    }
+
+    /// Sets the height band of a problem with (`rows`) or without band rows.
+    ///
+    /// # Errors
+    /// As [`Controller::set_height_band`](crate::Controller::set_height_band); unchanged then.
+    pub fn set_height_band(&mut self, z_min: f64, z_max: f64, rows: bool) -> Result<()> {
+        check_band(z_min, z_max, rows)?;
+        self.band = (z_min, z_max);
+        Ok(())
+    }
+
+    /// Holding `q`, without obstacles or band, epoch 0, with room for `max_spheres` obstacles.
+    pub fn hold(q: &Vector6<f64>, max_spheres: usize) -> Self {
+        Self {
+            reference: Reference::Hold(*q),
+            obstacles: Vec::with_capacity(max_spheres),
+            band: (f64::NEG_INFINITY, f64::INFINITY),
+            epoch: 0,
+        }
+    }
+}
+
+/// An OCP solution with its provenance and the report of the latest solve, in fixed capacity:
+/// [`copy_from`](Self::copy_from) never allocates.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub(crate) solution: Solution<3>,
+    pub(crate) dt: f64,
+    pub(crate) id: u64,
+    pub(crate) from: u64,
+    pub(crate) epoch: u64,
+    pub(crate) solved: bool,
+    pub(crate) report: Option<SolveReport>,
+    pub(crate) flags: u32,
+    pub(crate) report_seq: u64,
+}
+
+impl Plan {
+    /// An empty plan (id 0) for the OCP of `settings`.
+    pub fn new(settings: &ControllerSettings) -> Self {
+        let s = &settings.ocp;
+        Self {
+            solution: Solution::empty(s.intervals, s.intervals + s.tail_intervals),
+            dt: s.dt,
+            id: 0,
+            from: 0,
+            epoch: 0,
+            solved: false,
+            report: None,
+            flags: 0,
+            report_seq: 0,
+        }
+    }
+
+    /// Copies `other` (a plan of the same settings) without allocating.
+    pub fn copy_from(&mut self, other: &Plan) {
+        let (a, b) = (&mut self.solution, &other.solution);
+        a.t0 = b.t0;
+        a.fine = b.fine;
+        a.q.copy_from_slice(&b.q);
+        a.u.copy_from_slice(&b.u);
+        a.u_before = b.u_before;
+        a.soft = b.soft;
+        self.dt = other.dt;
+        self.id = other.id;
+        self.from = other.from;
+        self.epoch = other.epoch;
+        self.solved = other.solved;
+        self.report = other.report;
+        self.flags = other.flags;
+        self.report_seq = other.report_seq;
+    }
+
+    /// Id of the solution (0: none yet).
+    pub fn id(&self) -> u64 {
+        self.id
+    }
+
+    /// Id of the plan whose prediction the solution started from (0: none).
+    pub fn from(&self) -> u64 {
+        self.from
+    }
+
+    /// Set-up epoch the solution was solved for.
+    pub fn epoch(&self) -> u64 {
+        self.epoch
+    }
+
+    /// Start time of the solution, s.
+    pub fn t0(&self) -> f64 {
+        self.solution.t0
+    }
+
+    /// End of the fine horizon, s: commands are read off the plan up to here.
+    pub fn end(&self) -> f64 {
+        self.solution.t0 + self.solution.fine as f64 * self.dt
+    }
+
+    /// Whether the latest solve succeeded and produced this solution.
+    pub fn solved(&self) -> bool {
+        self.solved
+    }
+
+    /// Report of the latest solve.
+    pub fn report(&self) -> Option<SolveReport> {
+        self.report
+    }
+
+    /// [`flags`] of the latest solve.
+    pub fn flags(&self) -> u32 {
+        self.flags
+    }
+
+    /// Number of the latest solve (increases with every solve, adopted or not).
+    pub fn report_seq(&self) -> u64 {
+        self.report_seq
+    }
+
+    /// The arm's commanded joints, velocity and acceleration at `t`, or `None` outside the fine
+    /// horizon or without a solution.
+    pub fn arm_at(&self, t: f64) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+        if self.id == 0 {
+            return None;
+        }
+        self.solution.at(t, self.dt)
+    }
+
+    /// The command state at `t` predicted by following this plan from `now` (whose wrist joints
+    /// are kept: the OCP does not depend on them), or `None` outside the fine horizon.
+    pub fn predict(&self, now: &CommandState, t: f64) -> Option<CommandState> {
+        let (q, v, a) = self.arm_at(t)?;
+        let (_, q_o) = split(&now.q);
+        Some(CommandState {
+            t,
+            q: join(&q, &q_o),
+            v: join(&v, &Vector3::zeros()),
+            a: join(&a, &Vector3::zeros()),
+            plan: self.id,
+            covered: true,
+        })
+    }
+}
+
+/// The cycle half of the controller: plan following, the orientation controller and the limit
+/// envelope. It never solves, never waits, and never allocates after warm-up.
+pub struct CycleController {
+    robot: Robot,
+    settings: ControllerSettings,
+    envelope: LimitEnvelope,
+    orientation: OrientationController,
+    setup: Setup,
+    staged: Option<Setup>,
+    /// The staged set-up was swapped in: `staged` holds the replaced one, to be dropped by the
+    /// next set-up call rather than inside `step`.
+    staged_spent: bool,
+    plan: Plan,
+    /// The followed plan ran out: the arm is being stopped, and only a plan solved from the
+    /// actual state (`from` 0) is adopted.
+    exhausted: bool,
+    /// The command for `t_command` was read off the plan.
+    covered: bool,
+    /// Time of the envelope's state.
+    t_command: f64,
+    last_time: f64,
+    last_report: Option<SolveReport>,
+    report_seq: u64,
+    failed: bool,
+}
+
+impl CycleController {
+    /// At rest at `q`, time 0.
+    ///
+    /// # Errors
+    /// [`Error::InvalidSettings`] for bad settings.
+    pub fn new(robot: Robot, settings: ControllerSettings, q: &Vector6<f64>) -> Result<Self> {
+        settings.validate()?;
+        let envelope = LimitEnvelope::new(robot.limits(), settings.cycle).map_err(|e| Error::InvalidSettings {
+            field: "controller.cycle",
+            problem: e.to_string(),
+        })?;
+        let mut c = Self {
+            orientation: OrientationController::new(settings.orientation_gain)
+                .with_braking(split(&robot.limits().acceleration).1 * settings.orientation_braking),
+            envelope,
+            setup: Setup::hold(q, settings.ocp.max_spheres),
+            staged: None,
+            staged_spent: false,
+            plan: Plan::new(&settings),
+            exhausted: false,
+            covered: false,
+            t_command: 0.0,
+            last_time: f64::NEG_INFINITY,
+            last_report: None,
+            report_seq: 0,
+            failed: false,
+            robot,
+            settings,
+        };
+        c.reset(0.0, q)?;
+        Ok(c)
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &ControllerSettings {
+        &self.settings
+    }
+
+    /// The current set-up.
+    pub fn setup(&self) -> &Setup {
+        &self.setup
+    }
+
+    /// The current set-up, to change it in place (synchronous mode: the solves read it too).
+    pub(crate) fn setup_mut(&mut self) -> &mut Setup {
+        &mut self.setup
+    }
+
+    /// The plan being followed.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// The command state after the last command.
+    pub fn state(&self) -> CommandState {
+        CommandState {
+            t: self.t_command,
+            q: self.envelope.position(),
+            v: self.envelope.velocity(),
+            a: self.envelope.acceleration(),
+            plan: self.following(),
+            covered: self.covered,
+        }
+    }
+
+    fn following(&self) -> u64 {
+        if self.exhausted { 0 } else { self.plan.id }
+    }
+
+    /// At rest at `q` at time `t`: holds `q` (a new set-up of the next epoch, obstacles and band
+    /// kept), follows no plan.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`]; [`Error::InvalidSettings`] (field `q`) outside the joint bounds.
+    pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
+        if !t.is_finite() || !q.iter().all(|v| v.is_finite()) {
+            return Err(Error::NotFinite { what: "reset state" });
+        }
+        if !self.robot.limits().contains(q, 0.0) {
+            return Err(Error::InvalidSettings {
+                field: "q",
+                problem: format!("{q} is outside the joint bounds"),
+            });
+        }
+        self.envelope.reset(q);
+        if let Some(staged) = self.staged.take()
+            && !self.staged_spent
+        {
+            // A staged set-up not yet in force still describes the obstacles the caller set.
+            self.setup = staged;
+        }
+        self.staged_spent = false;
+        self.setup.reference = Reference::Hold(*q);
+        self.setup.epoch += 1;
+        self.plan.id = 0;
+        self.exhausted = false;
+        self.covered = false;
+        self.failed = false;
+        self.t_command = t;
+        self.last_time = t;
+        Ok(())
+    }
+
+    /// Stages `setup` (of a higher epoch): it replaces the current set-up when the first plan of
+    /// its epoch is adopted. Drops a set-up staged or replaced earlier.
+    pub fn stage(&mut self, setup: Setup) {
+        self.staged = Some(setup);
+        self.staged_spent = false;
+    }
+
+    /// The newest set-up given: the staged one if it is not yet in force, else the current one.
+    pub fn newest_setup(&self) -> &Setup {
+        match &self.staged {
+            Some(s) if !self.staged_spent => s,
+            _ => &self.setup,
+        }
+    }
+
+    /// Drops a replaced set-up (call from set-up calls: dropping may free memory).
+    pub fn release(&mut self) {
+        if self.staged_spent {
+            self.staged = None;
+            self.staged_spent = false;
+        }
+    }
+
+    /// Checks the inputs of a [`step`](Self::step).
+    ///
+    /// # Errors
+    /// As [`step`](Self::step).
+    pub(crate) fn check(&self, t: f64, q_measured: &Vector6<f64>) -> Result<()> {
+        if !t.is_finite() || !q_measured.iter().all(|v| v.is_finite()) {
+            return Err(Error::NotFinite { what: "step input" });
+        }
+        if t < self.last_time {
+            return Err(Error::InvalidSettings {
+                field: "t",
+                problem: format!("time {t} s is before the last step {} s", self.last_time),
+            });
+        }
+        Ok(())
+    }
+
+    fn acceptable(&self, plan: &Plan, t_next: f64) -> bool {
+        let epoch_ok = plan.epoch == self.setup.epoch
+            || (!self.staged_spent && self.staged.as_ref().is_some_and(|s| s.epoch == plan.epoch));
+        plan.id != 0
+            && plan.id != self.plan.id
+            && plan.from == self.following()
+            && epoch_ok
+            && plan.arm_at(t_next).is_some()
+    }
+
+    /// One robot cycle at time `t` with the measured joints and the latest plan offered: returns
+    /// the command for `t + cycle`.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`] for NaN/inf in `t` or `q_measured`, or a `t` earlier than the last
+    /// step; the previous command is held (nothing changes).
+    pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>, plan: Option<&Plan>) -> Result<(Vector6<f64>, StepInfo)> {
+        self.check(t, q_measured)?;
+        self.last_time = t;
+        let mut flags = 0;
+        let deviation = (q_measured - self.envelope.position()).amax();
+        if deviation > self.settings.deviation_tolerance {
+            flags |= flags::DEVIATION;
+        }
+        let cycle = self.settings.cycle;
+        let t_next = t + cycle;
+        let mut solved = false;
+        if let Some(p) = plan {
+            if p.report_seq != self.report_seq {
+                self.report_seq = p.report_seq;
+                self.last_report = p.report;
+                self.failed = !p.solved;
+                flags |= p.flags;
+            }
+            if self.acceptable(p, t_next) {
+                if p.epoch != self.setup.epoch
+                    && let Some(staged) = self.staged.as_mut()
+                {
+                    std::mem::swap(&mut self.setup, staged);
+                    self.staged_spent = true;
+                }
+                self.plan.copy_from(p);
+                self.exhausted = false;
+                solved = true;
+            }
+        }
+        if self.failed && self.plan.id != 0 && !solved {
+            flags |= flags::FALLBACK;
+        }
+
+        let target = self.plan.arm_at(t_next);
+        let reference = &self.setup.reference;
+        let desired = reference.tool_pose(&self.robot, t_next);
+        let step = match target {
+            Some((q_m, u, acc)) => {
+                if self.plan.solution.soft {
+                    flags |= flags::SOFT_CONSTRAINT;
+                }
+                let (_, q_o) = split(&self.envelope.position());
+                let o = self.orientation.rate(&self.robot, &q_m, &q_o, &desired.rotation);
+                let rate = if self.settings.orientation_feedforward {
+                    o.rate + split(&reference.velocity(t_next)).1
+                } else {
+                    o.rate
+                };
+                let target = join(&q_m, &(q_o + rate * cycle));
+                let step =
+                    self.envelope
+                        .step_with_acceleration(&target, &join(&u, &rate), &join(&acc, &Vector3::zeros()));
+                // Splicing a new solution onto the running command costs the envelope a few
+                // 1e-5 rad; only a real intervention is reported.
+                if (step.q - target).amax() > LIMITED_REPORT {
+                    flags |= flags::LIMITED;
+                }
+                step
+            }
+            None => {
+                flags |= flags::STOPPING;
+                self.exhausted = self.plan.id != 0;
+                self.envelope.stop()
+            }
+        };
+        self.covered = target.is_some();
+        self.t_command = t_next;
+        let info = step_info(
+            &self.robot,
+            &self.setup.obstacles,
+            self.last_report,
+            (t_next, &step.q, &desired),
+            solved,
+            flags,
+        );
+        Ok((step.q, info))
+    }
+}
