@@ -20,7 +20,6 @@
 
 mod background;
 mod handle;
-mod ring;
 pub mod status;
 pub mod types;
 

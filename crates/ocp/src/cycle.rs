@@ -410,14 +410,16 @@ impl CycleController {
         Ok(())
     }
 
-    fn acceptable(&self, plan: &Plan, t_next: f64) -> bool {
+    /// Whether `plan` would be adopted once the command time reaches its start: it is new, was
+    /// predicted from the plan being followed, and is for the current or the staged set-up.
+    pub fn adoptable(&self, plan: &Plan) -> bool {
         let epoch_ok = plan.epoch == self.setup.epoch
             || (!self.staged_spent && self.staged.as_ref().is_some_and(|s| s.epoch == plan.epoch));
-        plan.id != 0
-            && plan.id != self.plan.id
-            && plan.from == self.following()
-            && epoch_ok
-            && plan.arm_at(t_next).is_some()
+        plan.id != 0 && plan.id != self.plan.id && plan.from == self.following() && epoch_ok
+    }
+
+    fn acceptable(&self, plan: &Plan, t_next: f64) -> bool {
+        self.adoptable(plan) && plan.arm_at(t_next).is_some()
     }
 
     /// One robot cycle at time `t` with the measured joints and the latest plan offered: returns
