@@ -258,8 +258,13 @@ impl Background {
         } else {
             followed.end()
         };
+        let queued = self.cycle.queued().map(|q| (q.id(), q.end()));
+        if let Some((_, e)) = queued {
+            end = end.max(e);
+        }
         let published = self.plans.read();
-        if self.cycle.adoptable(published) {
+        let successor = queued.is_some_and(|(id, _)| published.from() == id && published.id() != id);
+        if self.cycle.adoptable(published) || successor {
             end = end.max(published.end());
         }
         (end - self.cycle.state().t).max(0.0)
@@ -373,10 +378,16 @@ impl Worker {
             return false;
         }
         let (start, due) = if s.covered {
-            let Some(base) = self.history.iter().find(|p| p.id() == s.plan && p.id() != 0) else {
+            // A new set-up is chained onto a pending plan that step() has already taken (it
+            // adopts it at its start), else onto the plan being followed.
+            let chain = match self.pending {
+                Some((id, _)) if self.plans.consumed() => id,
+                _ => s.plan,
+            };
+            let Some(base) = self.history.iter().find(|p| p.id() == chain && p.id() != 0) else {
                 return false;
             };
-            let mut t0 = s.t + self.lead;
+            let mut t0 = (s.t + self.lead).max(base.t0());
             if !self.dirty {
                 t0 = t0.max(base.t0() + self.control_horizon);
             }

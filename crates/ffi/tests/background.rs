@@ -56,7 +56,7 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon() 
     let worst = delays.iter().copied().fold(0.0, f64::max);
     // One solve at the deadline (30 ms) + one control horizon (40 ms); the design gives the
     // solver's lead (36 ms) plus the solve of the new goal (a few ms).
-    assert!(worst <= 0.500, "a goal took {worst} s to take effect");
+    assert!(worst <= 0.070 + 1e-9, "a goal took {worst} s to take effect");
 }
 
 #[test]

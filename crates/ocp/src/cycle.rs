@@ -254,6 +254,9 @@ pub struct CycleController {
     /// next set-up call rather than inside `step`.
     staged_spent: bool,
     plan: Plan,
+    /// An adoptable plan that is not due yet, kept until it is (the snapshot it came in may be
+    /// replaced meanwhile by its successor).
+    next: Plan,
     /// The followed plan ran out: the arm is being stopped, and only a plan solved from the
     /// actual state (`from` 0) is adopted.
     exhausted: bool,
@@ -286,6 +289,7 @@ impl CycleController {
             staged: None,
             staged_spent: false,
             plan: Plan::new(&settings),
+            next: Plan::new(&settings),
             exhausted: false,
             covered: false,
             t_command: 0.0,
@@ -318,6 +322,11 @@ impl CycleController {
     /// The plan being followed.
     pub fn plan(&self) -> &Plan {
         &self.plan
+    }
+
+    /// The adoptable plan kept until its start, if any.
+    pub fn queued(&self) -> Option<&Plan> {
+        (self.next.id != 0).then_some(&self.next)
     }
 
     /// The command state after the last command.
@@ -362,6 +371,7 @@ impl CycleController {
         self.setup.reference = Reference::Hold(*q);
         self.setup.epoch += 1;
         self.plan.id = 0;
+        self.next.id = 0;
         self.exhausted = false;
         self.covered = false;
         self.failed = false;
@@ -446,17 +456,21 @@ impl CycleController {
                 self.failed = !p.solved;
                 flags |= p.flags;
             }
-            if self.acceptable(p, t_next) {
-                if p.epoch != self.setup.epoch
-                    && let Some(staged) = self.staged.as_mut()
-                {
-                    std::mem::swap(&mut self.setup, staged);
-                    self.staged_spent = true;
-                }
-                self.plan.copy_from(p);
-                self.exhausted = false;
-                solved = true;
+            if self.adoptable(p) && p.id != self.next.id {
+                self.next.copy_from(p);
             }
+        }
+        if self.next.id != 0 && self.acceptable(&self.next, t_next) {
+            if self.next.epoch != self.setup.epoch
+                && let Some(staged) = self.staged.as_mut()
+            {
+                std::mem::swap(&mut self.setup, staged);
+                self.staged_spent = true;
+            }
+            std::mem::swap(&mut self.plan, &mut self.next);
+            self.next.id = 0;
+            self.exhausted = false;
+            solved = true;
         }
         if self.failed && self.plan.id != 0 && !solved {
             flags |= flags::FALLBACK;

@@ -347,7 +347,7 @@ impl Controller {
     /// `κ = 0..=k` (for plots and diagnostics).
     pub fn prediction(&self) -> Option<(f64, &[Vector3<f64>])> {
         let plan = self.cycle.plan();
-        (plan.id != 0).then(|| (plan.solution.t0, plan.solution.q.as_slice()))
+        (plan.id != 0).then_some((plan.solution.t0, plan.solution.q.as_slice()))
     }
 
     /// The reference being tracked.
