@@ -79,9 +79,6 @@ fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal() {
         }
         let (s, cmd, info) = ctl.step(t, &q);
         assert!(s.wrote_command(), "cycle {i}: {s:?}");
-        if std::env::var("TRACE").is_ok() {
-            println!("{i} {:?} flags {:#x} err {:.2e}", s, info.flags, info.position_error);
-        }
         if info.flags & NMPC_FLAG_STOPPING != 0 {
             assert_eq!(s, NMPC_DEGRADED);
             if stopping == 0 || resumed {

@@ -127,9 +127,6 @@ impl Ctl {
         while self.lead() < cycles * 0.004 - 1e-9 && start.elapsed().as_secs_f64() < 5.0 {
             std::thread::sleep(std::time::Duration::from_micros(200));
         }
-        if std::env::var("TRACE").is_ok() && self.lead() < cycles * 0.004 - 1e-9 {
-            eprintln!("wait_lead timed out at lead {}", self.lead());
-        }
     }
 
     pub fn fk(&self, q: &[f64; 6]) -> [f64; 16] {
