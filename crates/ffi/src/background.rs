@@ -166,8 +166,8 @@ impl Background {
         *lock(&self.shared.mailbox) = Some(Order { setup, reset });
     }
 
-    /// At rest at `q` at time `t`; waits until the solver thread has made the first plan (at
-    /// most a few seconds; `step()` holds the arm still until then).
+    /// At rest at `q` at time `t`; waits until the solver thread has made the first plan, or
+    /// failed to (at most 5 s; `step()` holds the arm still until a plan comes).
     ///
     /// # Errors
     /// As [`CycleController::reset`].
@@ -178,10 +178,14 @@ impl Background {
         self.states.write(self.cycle.state());
         let epoch = self.cycle.setup().epoch;
         self.post(self.cycle.setup().clone(), true);
+        let seq = self.plans.read().report_seq();
         let start = Instant::now();
         while start.elapsed() < PRIME_TIMEOUT {
             let plan = self.plans.read();
-            if plan.epoch() == epoch && plan.id() != 0 {
+            // The first plan, or the second solve reported since the call failed (the first
+            // may have been running when the reset came): step() holds the arm still until a
+            // plan comes.
+            if (plan.epoch() == epoch && plan.id() != 0) || plan.report_seq() > seq + 1 {
                 break;
             }
             if self.thread.as_ref().is_none_or(|t| t.is_finished()) {
