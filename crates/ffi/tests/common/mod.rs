@@ -121,10 +121,16 @@ impl Ctl {
         s
     }
 
-    /// Waits (outside the timed cycle) until the plans reach `cycles` commands ahead.
+    /// Waits (outside the timed cycle) until the plans reach `cycles` commands ahead, at most 5 s.
     pub fn wait_lead(&mut self, cycles: f64) {
+        self.wait_lead_at_most(cycles, 5.0);
+    }
+
+    /// Waits (outside the timed cycle) until the plans reach `cycles` commands ahead, at most
+    /// `seconds`: a caller whose cycles come on time whatever the solver thread does.
+    pub fn wait_lead_at_most(&mut self, cycles: f64, seconds: f64) {
         let start = std::time::Instant::now();
-        while self.lead() < cycles * 0.004 - 1e-9 && start.elapsed().as_secs_f64() < 5.0 {
+        while self.lead() < cycles * 0.004 - 1e-9 && start.elapsed().as_secs_f64() < seconds {
             std::thread::sleep(std::time::Duration::from_micros(200));
         }
     }
