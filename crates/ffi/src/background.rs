@@ -1,59 +1,95 @@
-//! Background execution: the solve half of the controller runs on a solver thread, the cycle
-//! half ([`CycleController`]) in `step()`.
+//! Background execution: the [`Controller`] runs on its own solver thread, ahead of the robot,
+//! and `step()` only takes the next command from a lock-free ring.
 //!
-//! Both halves are the same code as in synchronous mode ([`nmpc_ocp::Controller::step`] is
-//! "solve when due, then the cycle half"); this module only moves data between the two threads,
-//! through two lock-free latest-value snapshots ([`triple_buffer`]):
+//! The Rust controller's commands do not depend on the measurement: each OCP starts from the
+//! *command* state (see `nmpc_ocp::nmpc`), and the measurement only raises
+//! [`flags::DEVIATION`]. So the solver thread can run the unchanged controller a fixed
+//! *look-ahead* in front of the robot: it steps it at the robot's grid times `t0 + k cycle` with
+//! its own last command as the measurement, and pushes every command, with its report, into a
+//! single-producer single-consumer [`ring`](crate::ring). It keeps the ring filled to
+//! `lead_cycles`, which covers one solve at its deadline, then sleeps. No control logic is
+//! duplicated here; the controller is the same code as in synchronous mode, and produces the same
+//! stream.
 //!
-//! * `step()` publishes its [`CommandState`] after every call;
-//! * the solver thread reads the latest state at `t_s`, predicts the command state at
-//!   `t0 = max(t_s + lead, t0_followed + control_horizon)` by evaluating the plan `step()` follows
-//!   (`lead` covers one solve at its deadline, rounded up to the cycle, plus a cycle), solves
-//!   from it, and publishes the [`Plan`]. It waits until that plan is adopted, then repeats, so
-//!   that plans come every control horizon as in synchronous mode. A new set-up does not wait:
-//!   it is solved for at once, from the plan being followed.
-//! * `step()` adopts a published plan when the next command time has reached its `t0`, it was
-//!   predicted from the plan being followed and it is for the current or the staged set-up
-//!   ([`CycleController`]'s hand-over rule).
+//! `step(t)` takes the command the thread computed for `t`, passes it through a second
+//! [`LimitEnvelope`] of its own (which lets a limit-respecting stream through bit for bit), checks
+//! the measurement for [`flags::DEVIATION`], and returns. It never locks, waits or allocates.
 //!
-//! `step()` never locks, waits or allocates: it reads one snapshot, runs the cycle half, writes
-//! the other snapshot.
+//! **A miss** (no command for `t`: the thread fell behind, or the caller's clock left the grid)
+//! stops the arm through the step-side envelope, with limited jerk ([`flags::STOPPING`], status
+//! DEGRADED). The stream is then broken, so the stop is carried through to rest even if commands
+//! arrive again; at rest, the solver thread is re-synchronised there (a `reset` at the current
+//! position, which drops the goal), and commands flow again. The cell must send the goal again.
 //!
-//! **A miss** (the followed plan's fine horizon runs out: the solver thread stalled or failed
-//! repeatedly) stops the arm through the envelope with limited jerk ([`flags::STOPPING`] |
-//! [`flags::FALLBACK`], status DEGRADED). The set-up is kept: once the arm is at rest, the solver
-//! thread solves from the actual rest state, `step()` adopts that plan, and the motion resumes
-//! towards the goal (the reference is time-indexed; the OCP catches up within the limits).
-//!
-//! Set-up calls (`set_goal`, `set_obstacles`, `set_height_band`) run on the caller's thread and
-//! do not wait for the solver thread: they build the new [`Setup`] (the goal is planned here, from
-//! the current command state), stage it on the step side and post a copy to the solver thread
-//! through a mutex-guarded mailbox (a lock that `step()` never takes). The step side keeps the
-//! previous set-up until it adopts the first plan of the new epoch; anything replaced is dropped
-//! inside a later set-up call, never inside `step()`. `reset` waits (up to 5 s) for the first plan.
+//! Set-up calls (`reset`, `set_goal`, `set_obstacles`, `set_height_band`) are handed to the
+//! thread through a mutex-guarded mailbox and wait for its answer: up to one solve. New goals and
+//! obstacles reach the commands one look-ahead later than in synchronous mode; a goal whose start
+//! time is already inside the look-ahead starts at its end.
 
+use crate::ring::{self, Consumer, Producer};
 use nalgebra::{Isometry3, Vector3, Vector6};
-use nmpc_ocp::{CommandState, Controller, CycleController, Error, Plan, Setup, StepInfo, flags};
-use nmpc_planner::Planner;
+use nmpc_ocp::envelope::LimitEnvelope;
+use nmpc_ocp::{Controller, Error, StepInfo, flags};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
-use triple_buffer::{Input, Output, triple_buffer};
 
-/// Sleep of the idle solver thread.
+/// Difference between the thread's and the emitted command above which [`flags::LIMITED`] is
+/// raised, rad: the same threshold as the controller's own.
+const LIMITED_REPORT: f64 = 1e-4;
+/// Sleep of the idle solver thread, s.
 const IDLE: Duration = Duration::from_micros(500);
-/// How long `reset` waits for the first plan.
+/// Solve budget assumed for the look-ahead when the configuration has no deadline, s.
+const UNBOUNDED_BUDGET: f64 = 0.1;
+/// How long a set-up call waits for the solver thread before giving up.
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(30);
+/// How long `reset` waits for the look-ahead to fill.
 const PRIME_TIMEOUT: Duration = Duration::from_secs(5);
-/// Plans the solver thread keeps to predict from (the followed one is among the last three).
-const HISTORY: usize = 3;
 
-/// A set-up for the solver thread.
-struct Order {
-    setup: Setup,
-    /// Forget the warm start and the plan history (a reset).
-    reset: bool,
+/// One command computed by the solver thread.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    epoch: u64,
+    /// The step time: the command is for `t + cycle`.
+    t: f64,
+    q: Vector6<f64>,
+    v: Vector6<f64>,
+    a: Vector6<f64>,
+    info: StepInfo,
+}
+
+const EMPTY_INFO: StepInfo = StepInfo {
+    solved: false,
+    solve_seconds: 0.0,
+    iterations: 0,
+    status: None,
+    solver_status: 0,
+    min_clearance: f64::INFINITY,
+    position_error: 0.0,
+    orientation_error: 0.0,
+    flags: 0,
+};
+
+enum Request {
+    Reset {
+        t: f64,
+        q: Vector6<f64>,
+    },
+    Goal {
+        goal: Isometry3<f64>,
+        t_start: f64,
+        duration: Option<f64>,
+    },
+    Obstacles {
+        t: f64,
+        spheres: Vec<(Vector3<f64>, Vector3<f64>, f64)>,
+    },
+    Band {
+        z_min: f64,
+        z_max: f64,
+    },
 }
 
 /// Why a set-up call failed.
@@ -65,85 +101,105 @@ pub enum Failure {
     Internal(&'static str),
 }
 
-struct Shared {
-    mailbox: Mutex<Option<Order>>,
-    stop: AtomicBool,
-    /// The solver thread caught a panic; cleared by a reset.
-    faulted: AtomicBool,
-    /// Test hook: the solver thread sleeps this long (µs) before its next solve.
-    stall_us: AtomicU64,
+#[derive(Default)]
+struct Mailbox {
+    request: Option<Request>,
+    reply: Option<Result<u64, Failure>>,
 }
 
-fn lock(m: &Mutex<Option<Order>>) -> MutexGuard<'_, Option<Order>> {
+struct Shared {
+    mailbox: Mutex<Mailbox>,
+    answered: Condvar,
+    stop: AtomicBool,
+    /// Set by `step` (at rest after a miss) with `resync_state = [t, q]`; taken by the thread.
+    resync: AtomicBool,
+    resync_state: [AtomicU64; 7],
+    /// The solver thread caught a panic outside a request; cleared by a reset.
+    faulted: AtomicBool,
+}
+
+fn lock(m: &Mutex<Mailbox>) -> MutexGuard<'_, Mailbox> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 /// The step side of a background controller.
 pub struct Background {
     shared: Arc<Shared>,
+    consumer: Consumer<Slot>,
     thread: Option<JoinHandle<()>>,
-    cycle: CycleController,
-    planner: Planner,
-    states: Input<CommandState>,
-    plans: Output<Plan>,
-    slots: usize,
-    band_rows: bool,
+    envelope: LimitEnvelope,
+    cycle: f64,
+    deviation_tolerance: f64,
+    lead_cycles: usize,
+    epoch: u64,
+    /// A miss broke the stream: stop to rest, then re-synchronise.
+    diverged: bool,
+    resync_pending: bool,
+    last_info: StepInfo,
+    /// Time of the last step (or reset).
+    last_time: f64,
 }
 
 /// What one background step did, beyond the command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Miss {
-    /// The command came from a plan.
+    /// The command came from the solver thread.
     None,
-    /// No plan covers this cycle: the arm is being stopped.
+    /// No command for this cycle: the arm is being stopped.
     Stopping,
     /// The solver thread caught a panic; the arm is being stopped until a reset.
     Faulted,
 }
 
 impl Background {
-    /// Moves `controller` (its solve half) onto a new solver thread; the step side gets a
-    /// [`CycleController`] of the same robot and settings. No plan is made before the first
-    /// [`reset`](Self::reset).
+    /// Moves `controller` onto a new solver thread. It does not produce commands until the
+    /// first [`reset`](Self::reset).
     ///
     /// # Errors
-    /// As [`CycleController::new`] and [`Planner::new`]; [`Error::Config`] when the thread
-    /// cannot start.
+    /// [`Error::InvalidSettings`] when the step-side envelope cannot be built (it can, whenever
+    /// the controller could).
     pub fn new(controller: Controller) -> Result<Self, Error> {
         let settings = controller.settings().clone();
-        let robot = controller.robot().clone();
-        let q = controller.command();
-        let cycle = CycleController::new(robot.clone(), settings.clone(), &q)?;
-        let planner = Planner::new(robot, settings.planner)?;
-        let (states, state_out) = triple_buffer(&CommandState {
+        let cycle = settings.cycle;
+        let budget = if settings.solve_deadline.is_finite() {
+            settings.solve_deadline
+        } else {
+            UNBOUNDED_BUDGET
+        };
+        // One solve at its deadline, plus a cycle of iteration overshoot and the idle sleep.
+        let lead_cycles = ((budget + IDLE.as_secs_f64()) / cycle).ceil() as usize + 2;
+        let envelope = LimitEnvelope::new(controller.robot().limits(), cycle).map_err(|e| Error::InvalidSettings {
+            field: "controller.cycle",
+            problem: e.to_string(),
+        })?;
+        let empty = Slot {
+            epoch: 0,
             t: f64::NEG_INFINITY,
-            ..CommandState::rest(0.0, &q)
-        });
-        let empty = Plan::new(&settings);
-        let (plans_in, plans) = triple_buffer(&empty);
+            q: Vector6::zeros(),
+            v: Vector6::zeros(),
+            a: Vector6::zeros(),
+            info: EMPTY_INFO,
+        };
+        let (producer, consumer) = ring::channel(2 * lead_cycles, empty);
         let shared = Arc::new(Shared {
-            mailbox: Mutex::new(None),
+            mailbox: Mutex::new(Mailbox::default()),
+            answered: Condvar::new(),
             stop: AtomicBool::new(false),
+            resync: AtomicBool::new(false),
+            resync_state: Default::default(),
             faulted: AtomicBool::new(false),
-            stall_us: AtomicU64::new(0),
         });
-        let fine = settings.ocp.dt * settings.ocp.intervals as f64;
-        let budget = settings.solve_deadline.min(0.5 * fine);
         let worker = Worker {
-            lead: ((budget / settings.cycle).ceil() + 1.0) * settings.cycle,
-            control_horizon: settings.control_horizon,
-            cycle: settings.cycle,
+            history: [controller.command(); 2],
             controller,
+            producer,
             shared: shared.clone(),
-            states: state_out,
-            plans: plans_in,
-            history: std::array::from_fn(|_| empty.clone()),
-            next_slot: 0,
-            work: empty,
-            pending: None,
-            dirty: false,
-            fresh: false,
+            epoch: 0,
+            t0: 0.0,
+            k: 0,
             started: false,
+            cycle,
+            lead_cycles,
         };
         let thread = std::thread::Builder::new()
             .name("nmpc-solver".into())
@@ -151,157 +207,191 @@ impl Background {
             .map_err(|e| Error::Config(format!("cannot start the solver thread: {e}")))?;
         Ok(Self {
             shared,
+            consumer,
             thread: Some(thread),
+            envelope,
             cycle,
-            planner,
-            states,
-            plans,
-            slots: settings.ocp.max_spheres,
-            band_rows: settings.ocp.height_band,
+            deviation_tolerance: settings.deviation_tolerance,
+            lead_cycles,
+            epoch: 0,
+            diverged: false,
+            resync_pending: false,
+            last_info: EMPTY_INFO,
+            last_time: f64::NEG_INFINITY,
         })
     }
 
-    fn post(&mut self, setup: Setup, reset: bool) {
-        // A set-up the thread has not taken yet is replaced (and dropped here).
-        *lock(&self.shared.mailbox) = Some(Order { setup, reset });
+    fn request(&mut self, request: Request) -> Result<u64, Failure> {
+        let mut mailbox = lock(&self.shared.mailbox);
+        mailbox.reply = None;
+        mailbox.request = Some(request);
+        let start = Instant::now();
+        loop {
+            if let Some(reply) = mailbox.reply.take() {
+                return reply;
+            }
+            if start.elapsed() > ANSWER_TIMEOUT || self.thread.as_ref().is_none_or(|t| t.is_finished()) {
+                mailbox.request = None;
+                return Err(Failure::Internal("the solver thread does not answer"));
+            }
+            mailbox = self
+                .shared
+                .answered
+                .wait_timeout(mailbox, Duration::from_millis(50))
+                .unwrap_or_else(PoisonError::into_inner)
+                .0;
+        }
     }
 
-    /// At rest at `q` at time `t`; waits until the solver thread has made the first plan, or
-    /// failed to (at most 5 s; `step()` holds the arm still until a plan comes).
+    /// At rest at `q` at time `t`; waits until the look-ahead is filled (at most a few seconds).
     ///
     /// # Errors
-    /// As [`CycleController::reset`].
+    /// As [`Controller::reset`]; [`Failure::Internal`] when the thread does not answer.
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<(), Failure> {
-        self.cycle.reset(t, q).map_err(Failure::Ocp)?;
-        self.cycle.release();
-        self.shared.faulted.store(false, Ordering::Release);
-        self.states.write(self.cycle.state());
-        let epoch = self.cycle.setup().epoch;
-        self.post(self.cycle.setup().clone(), true);
-        let seq = self.plans.read().report_seq();
+        self.shared.resync.store(false, Ordering::Release);
+        self.epoch = self.request(Request::Reset { t, q: *q })?;
+        self.envelope.reset(q);
+        self.diverged = false;
+        self.resync_pending = false;
+        self.last_info = EMPTY_INFO;
+        self.last_time = t;
         let start = Instant::now();
-        while start.elapsed() < PRIME_TIMEOUT {
-            let plan = self.plans.read();
-            // The first plan, or the second solve reported since the call failed (the first
-            // may have been running when the reset came): step() holds the arm still until a
-            // plan comes.
-            if (plan.epoch() == epoch && plan.id() != 0) || plan.report_seq() > seq + 1 {
-                break;
+        loop {
+            while self.consumer.front().is_some_and(|s| s.epoch < self.epoch) {
+                self.consumer.advance();
             }
-            if self.thread.as_ref().is_none_or(|t| t.is_finished()) {
-                return Err(Failure::Internal("the solver thread does not answer"));
+            if self.consumer.filled() >= self.lead_cycles || start.elapsed() > PRIME_TIMEOUT {
+                return Ok(());
             }
             std::thread::sleep(IDLE);
         }
-        Ok(())
     }
 
-    /// A copy of the newest set-up with the next epoch, the replaced one dropped.
-    fn next_setup(&mut self) -> Setup {
-        self.cycle.release();
-        let mut setup = self.cycle.newest_setup().clone();
-        setup.epoch += 1;
-        setup
-    }
-
-    fn install(&mut self, setup: Setup) {
-        self.post(setup.clone(), false);
-        self.cycle.stage(setup);
-    }
-
-    /// As [`Controller::set_goal`], planned from the current command state; takes effect with
-    /// the next plan.
+    /// As [`Controller::set_goal`], applied at the solver thread's time.
     ///
     /// # Errors
     /// As [`Controller::set_goal`].
     pub fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> Result<(), Failure> {
-        let reference =
-            Controller::plan_goal(&self.planner, &self.cycle.state(), goal, t_start, duration).map_err(Failure::Ocp)?;
-        let mut setup = self.next_setup();
-        setup.reference = reference;
-        self.install(setup);
-        Ok(())
+        self.request(Request::Goal {
+            goal: *goal,
+            t_start,
+            duration,
+        })
+        .map(drop)
     }
 
-    /// As [`Controller::set_obstacles`]; takes effect with the next plan.
+    /// As [`Controller::set_obstacles`].
     ///
     /// # Errors
     /// As [`Controller::set_obstacles`].
     pub fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<(), Failure> {
-        let mut setup = self.next_setup();
-        setup.set_obstacles(self.slots, t, spheres).map_err(Failure::Ocp)?;
-        self.install(setup);
-        Ok(())
+        self.request(Request::Obstacles {
+            t,
+            spheres: spheres.to_vec(),
+        })
+        .map(drop)
     }
 
-    /// As [`Controller::set_height_band`]; takes effect with the next plan.
+    /// As [`Controller::set_height_band`].
     ///
     /// # Errors
     /// As [`Controller::set_height_band`].
     pub fn set_height_band(&mut self, z_min: f64, z_max: f64) -> Result<(), Failure> {
-        let mut setup = self.next_setup();
-        setup
-            .set_height_band(z_min, z_max, self.band_rows)
-            .map_err(Failure::Ocp)?;
-        self.install(setup);
-        Ok(())
+        self.request(Request::Band { z_min, z_max }).map(drop)
     }
 
     /// The last command.
     pub fn command(&self) -> Vector6<f64> {
-        self.cycle.state().q
+        self.envelope.position()
     }
 
-    /// How far the plans reach beyond the last command, s: the followed plan, or the latest
-    /// published one when `step()` will adopt it. The arm can go on that long without a new
-    /// plan.
-    pub fn lead(&mut self) -> f64 {
-        let followed = self.cycle.plan();
-        let mut end = if followed.id() == 0 || self.cycle.state().plan == 0 {
-            f64::NEG_INFINITY
-        } else {
-            followed.end()
-        };
-        let queued = self.cycle.queued().map(|q| (q.id(), q.end()));
-        if let Some((_, e)) = queued {
-            end = end.max(e);
-        }
-        let published = self.plans.read();
-        let successor = queued.is_some_and(|(id, _)| published.from() == id && published.id() != id);
-        if self.cycle.adoptable(published) || successor {
-            end = end.max(published.end());
-        }
-        (end - self.cycle.state().t).max(0.0)
-    }
-
-    /// Test hook: the solver thread sleeps `seconds` before its next solve (a stalled solver).
-    #[doc(hidden)]
-    pub fn stall_next_solve(&self, seconds: f64) {
-        self.shared.stall_us.store((seconds * 1e6) as u64, Ordering::Release);
+    /// Commands buffered ahead of the robot, s.
+    pub fn lead(&self) -> f64 {
+        self.consumer.filled() as f64 * self.cycle
     }
 
     /// One robot cycle at `t`; `q_measured = None` skips the deviation check (an invalid
-    /// measurement). Never locks, waits or allocates.
+    /// measurement). Never blocks, never allocates.
     ///
     /// # Errors
-    /// As [`CycleController::step`] (a time before the last step); nothing changes.
+    /// [`Error::InvalidSettings`] (field `t`) for a time before the last step; nothing changes.
     pub fn step(&mut self, t: f64, q_measured: Option<&Vector6<f64>>) -> Result<(Vector6<f64>, StepInfo, Miss), Error> {
-        let q = q_measured.copied().unwrap_or_else(|| self.cycle.state().q);
-        let faulted = self.shared.faulted.load(Ordering::Acquire);
-        let plan = (!faulted).then(|| self.plans.read());
-        let (q, mut info) = self.cycle.step(t, &q, plan)?;
-        self.states.write(self.cycle.state());
-        let miss = if faulted {
-            Miss::Faulted
-        } else if info.flags & flags::STOPPING != 0 {
-            Miss::Stopping
-        } else {
-            Miss::None
-        };
-        if miss != Miss::None {
-            info.flags |= flags::STOPPING | flags::FALLBACK;
+        if t < self.last_time {
+            return Err(Error::InvalidSettings {
+                field: "t",
+                problem: String::new(),
+            });
         }
+        self.last_time = t;
+        let h = self.cycle;
+        let mut deviation = 0;
+        if let Some(q) = q_measured
+            && (q - self.envelope.position()).amax() > self.deviation_tolerance
+        {
+            deviation = flags::DEVIATION;
+        }
+        let slot = self.take(t);
+        let faulted = self.shared.faulted.load(Ordering::Acquire);
+        let (q, mut info, miss) = match slot {
+            Some(s) if !self.diverged && !faulted => {
+                let step = self.envelope.step_with_acceleration(&s.q, &s.v, &s.a);
+                let mut info = s.info;
+                if (step.q - s.q).amax() > LIMITED_REPORT {
+                    info.flags |= flags::LIMITED;
+                }
+                self.last_info = info;
+                (step.q, info, Miss::None)
+            }
+            _ => {
+                self.diverged = true;
+                let step = self.envelope.stop();
+                if !faulted && !self.resync_pending && self.envelope.is_at_rest() {
+                    self.post_resync(t + h);
+                }
+                let info = StepInfo {
+                    solved: false,
+                    flags: flags::STOPPING | flags::FALLBACK,
+                    ..self.last_info
+                };
+                (step.q, info, if faulted { Miss::Faulted } else { Miss::Stopping })
+            }
+        };
+        info.flags |= deviation;
         Ok((q, info, miss))
+    }
+
+    /// The command the thread computed for `t`, dropping older ones.
+    fn take(&mut self, t: f64) -> Option<Slot> {
+        let h = self.cycle;
+        while let Some(s) = self.consumer.front() {
+            if s.epoch > self.epoch && self.resync_pending {
+                // The thread has re-synchronised at the position the arm came to rest at.
+                self.epoch = s.epoch;
+                self.resync_pending = false;
+                self.diverged = false;
+            }
+            if s.epoch != self.epoch || s.t < t - 0.5 * h {
+                self.consumer.advance();
+                continue;
+            }
+            if s.t > t + 0.5 * h {
+                return None;
+            }
+            self.consumer.advance();
+            return Some(s);
+        }
+        None
+    }
+
+    fn post_resync(&mut self, t: f64) {
+        let q = self.envelope.position();
+        let state = &self.shared.resync_state;
+        state[0].store(t.to_bits(), Ordering::Relaxed);
+        for i in 0..6 {
+            state[i + 1].store(q[i].to_bits(), Ordering::Relaxed);
+        }
+        self.shared.resync.store(true, Ordering::Release);
+        self.resync_pending = true;
     }
 }
 
@@ -318,25 +408,16 @@ impl Drop for Background {
 /// The solver thread.
 struct Worker {
     controller: Controller,
+    producer: Producer<Slot>,
     shared: Arc<Shared>,
-    states: Output<CommandState>,
-    plans: Input<Plan>,
-    /// The latest solve's result (its solution is the latest adopted one).
-    work: Plan,
-    /// The latest adopted solutions, to predict from the one `step()` follows.
-    history: [Plan; HISTORY],
-    next_slot: usize,
-    /// The published plan not yet seen followed: its id, and the state time when `step()` must
-    /// have adopted it.
-    pending: Option<(u64, f64)>,
-    /// A set-up arrived that no plan was solved for yet.
-    dirty: bool,
-    /// No plan was made since the last reset.
-    fresh: bool,
+    epoch: u64,
+    t0: f64,
+    k: u64,
     started: bool,
-    lead: f64,
-    control_horizon: f64,
     cycle: f64,
+    lead_cycles: usize,
+    /// The last two commands, newest first (for the feed-forward velocity and acceleration).
+    history: [Vector6<f64>; 2],
 }
 
 impl Worker {
@@ -353,76 +434,86 @@ impl Worker {
         }
     }
 
+    fn time(&self) -> f64 {
+        self.t0 + self.k as f64 * self.cycle
+    }
+
     /// One unit of work; false when there was nothing to do.
     fn turn(&mut self) -> bool {
-        if let Some(order) = lock(&self.shared.mailbox).take() {
-            if order.reset {
-                self.controller.forget();
-                for p in &mut self.history {
-                    *p = Plan::new(self.controller.settings());
-                }
-                self.pending = None;
-                self.fresh = true;
-                self.shared.faulted.store(false, Ordering::Release);
-            }
-            self.controller.install(order.setup);
-            self.started = true;
-            self.dirty = true;
-        }
-        if !self.started || self.shared.faulted.load(Ordering::Acquire) {
-            return false;
-        }
-        let s = *self.states.read();
-        if let Some((id, due)) = self.pending
-            && (s.plan == id || s.t > due)
-        {
-            self.pending = None;
-        }
-        if self.pending.is_some() && !self.dirty {
-            return false;
-        }
-        let (start, due) = if s.covered {
-            // A new set-up is chained onto a pending plan that step() has already taken (it
-            // adopts it at its start), else onto the plan being followed.
-            let chain = match self.pending {
-                Some((id, _)) if self.plans.consumed() => id,
-                _ => s.plan,
+        let request = lock(&self.shared.mailbox).request.take();
+        if let Some(request) = request {
+            let reply = match catch_unwind(AssertUnwindSafe(|| self.apply(request))) {
+                Ok(reply) => reply.map_err(Failure::Ocp),
+                Err(_) => Err(Failure::Internal("the solver thread panicked")),
             };
-            let Some(base) = self.history.iter().find(|p| p.id() == chain && p.id() != 0) else {
-                return false;
-            };
-            let mut t0 = (s.t + self.lead).max(base.t0());
-            if !self.dirty {
-                t0 = t0.max(base.t0() + self.control_horizon);
+            lock(&self.shared.mailbox).reply = Some(reply);
+            self.shared.answered.notify_all();
+            return true;
+        }
+        if self.shared.resync.swap(false, Ordering::AcqRel) {
+            let state = &self.shared.resync_state;
+            let t = f64::from_bits(state[0].load(Ordering::Relaxed));
+            let q = Vector6::from_fn(|i, _| f64::from_bits(state[i + 1].load(Ordering::Relaxed)));
+            if self.restart(t, &q).is_err() {
+                self.shared.faulted.store(true, Ordering::Release);
             }
-            match base.predict(&s, t0) {
-                Some(start) => (start, t0),
-                // The followed plan runs out before a solve could finish: a miss is coming.
-                None => return false,
-            }
-        } else if s.is_at_rest() {
-            // The arm holds still until the plan's start: a lead ahead, so that it is adopted at
-            // its start, except right after a reset, which waits for this plan.
-            let t0 = if self.fresh { s.t } else { s.t + self.lead };
-            (CommandState { t: t0, ..s }, t0)
-        } else {
-            // Stopping after a miss: solve from the rest state.
+            return true;
+        }
+        if !self.started || self.shared.faulted.load(Ordering::Acquire) || self.producer.filled() >= self.lead_cycles {
             return false;
-        };
-        let stall = self.shared.stall_us.swap(0, Ordering::AcqRel);
-        if stall > 0 {
-            std::thread::sleep(Duration::from_micros(stall));
         }
-        let (adopted, _) = self.controller.solve_from(&start, &mut self.work);
-        if adopted {
-            self.history[self.next_slot].copy_from(&self.work);
-            self.next_slot = (self.next_slot + 1) % HISTORY;
-            self.pending = Some((self.work.id(), due.max(s.t + self.lead) + 2.0 * self.cycle));
-            self.dirty = false;
-            self.fresh = false;
+        let t = self.time();
+        match self.controller.step(t, &self.history[0]) {
+            Ok((q, info)) => {
+                let h = self.cycle;
+                let v = (q - self.history[0]) / h;
+                let a = (v - (self.history[0] - self.history[1]) / h) / h;
+                self.history = [q, self.history[0]];
+                let pushed = self.producer.push(Slot {
+                    epoch: self.epoch,
+                    t,
+                    q,
+                    v,
+                    a,
+                    info,
+                });
+                debug_assert!(pushed, "the ring holds twice the look-ahead");
+                self.k += 1;
+            }
+            // Only a time before the last step or NaN, which the grid cannot produce.
+            Err(_) => self.shared.faulted.store(true, Ordering::Release),
         }
-        self.plans.input_buffer_mut().copy_from(&self.work);
-        self.plans.publish();
         true
+    }
+
+    fn restart(&mut self, t: f64, q: &Vector6<f64>) -> Result<u64, Error> {
+        self.controller.reset(t, q)?;
+        self.epoch += 1;
+        self.t0 = t;
+        self.k = 0;
+        self.history = [*q; 2];
+        self.started = true;
+        self.shared.faulted.store(false, Ordering::Release);
+        Ok(self.epoch)
+    }
+
+    fn apply(&mut self, request: Request) -> Result<u64, Error> {
+        match request {
+            Request::Reset { t, q } => self.restart(t, &q),
+            Request::Goal {
+                goal,
+                t_start,
+                duration,
+            } => {
+                let t_start = if self.started {
+                    t_start.max(self.time())
+                } else {
+                    t_start
+                };
+                self.controller.set_goal(&goal, t_start, duration).map(|()| self.epoch)
+            }
+            Request::Obstacles { t, spheres } => self.controller.set_obstacles(t, &spheres).map(|()| self.epoch),
+            Request::Band { z_min, z_max } => self.controller.set_height_band(z_min, z_max).map(|()| self.epoch),
+        }
     }
 }
