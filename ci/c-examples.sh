@@ -7,12 +7,13 @@
 #     leak detection, and must report nothing;
 #  4. the real-time proof: zero heap allocations in step() (background mode, after warm-up) and
 #     its latency over 100,000 calls (examples/c/rt_step.c);
-#  5. the fuzz targets, on stable Rust, for a bounded time (FUZZ_SECONDS per target; the
-#     libFuzzer runs with cargo fuzz need nightly, see docs/c-api.md).
+#  5. the fuzz targets under libFuzzer (cargo fuzz, coverage-guided; on stable Rust with
+#     --sanitizer none), from the committed corpus, FUZZ_SECONDS per target (docs/c-api.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 CBINDGEN_VERSION=0.29.4
+CARGO_FUZZ_VERSION=0.13.2
 RT_CALLS=${RT_CALLS:-100000}
 FUZZ_SECONDS=${FUZZ_SECONDS:-20}
 WORK=$(mktemp -d)
@@ -78,8 +79,21 @@ unset ASAN_OPTIONS UBSAN_OPTIONS
 
 echo "== real-time proof: background step(), $RT_CALLS calls"
 "$WORK/rt_step" "$RT_CALLS"
-echo "== fuzz: stable driver, corpus + ${FUZZ_SECONDS} s per target"
-(cd fuzz && CARGO_TARGET_DIR=../target cargo build --release --locked --bin fuzz_stable)
-target/release/fuzz_stable config "$FUZZ_SECONDS"
-target/release/fuzz_stable api_calls "$FUZZ_SECONDS"
+echo "== fuzz: libFuzzer (cargo fuzz $CARGO_FUZZ_VERSION, --sanitizer none), corpus + ${FUZZ_SECONDS} s per target"
+if [ "$(cargo fuzz --version 2>/dev/null)" != "cargo-fuzz $CARGO_FUZZ_VERSION" ]; then
+    cargo install --locked cargo-fuzz --version "$CARGO_FUZZ_VERSION"
+fi
+# New inputs go to a scratch copy of the corpus, so a run never changes the committed one; a
+# crash or a panic exits non-zero and leaves its input in fuzz/artifacts/.
+for target in config api_calls; do
+    cp -r "fuzz/corpus/$target" "$WORK/corpus-$target"
+    log="$WORK/fuzz-$target.log"
+    if ! (cd fuzz && cargo fuzz run --sanitizer none --features libfuzzer "$target" "$WORK/corpus-$target" \
+        -- -max_total_time="$FUZZ_SECONDS" -timeout=60 -max_len=2048 -print_final_stats=1) >"$log" 2>&1; then
+        tail -n 60 "$log"
+        echo "fuzz $target: FAILED (input in fuzz/artifacts/$target/)"
+        exit 1
+    fi
+    grep -E "INITED|^Done|stat::number_of_executed_units|stat::new_units_added" "$log" | sed "s/^/  $target: /" || true
+done
 echo "c-examples: all passed"
