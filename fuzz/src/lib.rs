@@ -201,7 +201,7 @@ pub fn api_calls(data: &[u8]) {
                     _ => stream.last().copied().unwrap_or(q0),
                 };
                 if background && !b.u8().is_multiple_of(4) {
-                    ctl.wait_lead(1.0);
+                    ctl.wait_lead_at_most(1.0, 0.02);
                 }
                 let before = ctl.command();
                 let (s, cmd, _) = ctl.step(t_step, &measured);

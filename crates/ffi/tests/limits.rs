@@ -119,7 +119,7 @@ fn run(mode: &str, ops: &[Op]) -> Result<(), TestCaseError> {
         match op {
             Op::Step(m) | Op::Hurry(m) => {
                 if background && matches!(op, Op::Step(_)) {
-                    ctl.wait_lead(1.0);
+                    ctl.wait_lead_at_most(1.0, 0.02);
                 }
                 let (s, cmd, _) = ctl.step(t, &step(m, &q));
                 let cmd = match (s, m) {

@@ -123,8 +123,15 @@ impl Ctl {
 
     /// Waits (outside the timed cycle) until the solver thread is `cycles` commands ahead.
     pub fn wait_lead(&mut self, cycles: f64) {
+        self.wait_lead_at_most(cycles, 5.0);
+    }
+
+    /// As [`Ctl::wait_lead`], at most `seconds`: a caller whose cycles come on time whatever the
+    /// solver thread does (while the arm stops after a miss, the thread does not extend the
+    /// look-ahead, and an unbounded wait would only slow the caller down).
+    pub fn wait_lead_at_most(&mut self, cycles: f64, seconds: f64) {
         let start = std::time::Instant::now();
-        while self.lead() < cycles * 0.004 - 1e-9 && start.elapsed().as_secs_f64() < 5.0 {
+        while self.lead() < cycles * 0.004 - 1e-9 && start.elapsed().as_secs_f64() < seconds {
             std::thread::sleep(std::time::Duration::from_micros(200));
         }
     }
