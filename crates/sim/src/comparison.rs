@@ -18,15 +18,12 @@ use std::fmt::Write as _;
 
 /// The shipped scenario the evaluation runs with every contender by default: the paper's motion
 /// without obstacles (4.2).
-pub const DEFAULT_SCENARIOS: [&str; 1] = ["4.2-tracking"];
+pub const DEFAULT_SCENARIOS: [&str; 2] = ["4.2-tracking", "4.3a-fixed-obstacles-lower-bound"];
 
-/// The shipped scenario the evaluation runs with the decomposed and the direct full controller
-/// by default: the paper's motion with the four fixed spheres above the lower height bound
-/// (4.3 a). The paper's full formulation passes it too, but takes 1.4 s per solve there (median;
-/// p99 39 s) and over 5 minutes for the run on the shared 2-core CI machine, so it is left out
-/// of the default evaluation: `nmpc-eval --compare 4.2-tracking,4.3a-fixed-obstacles-lower-bound`
-/// runs it (docs/scenarios.md has the numbers).
-pub const DEFAULT_DIRECT_SCENARIOS: [&str; 1] = ["4.3a-fixed-obstacles-lower-bound"];
+/// The shipped scenarios the evaluation runs with the direct full controller only, by default:
+/// none. (Before the split exact derivatives of `docs/full.md` the paper's full formulation took
+/// 1.4 s per solve on 4.3 (a), and only the direct one ran it; now both take tens of ms.)
+pub const DEFAULT_DIRECT_SCENARIOS: [&str; 0] = [];
 
 /// A controller of the comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

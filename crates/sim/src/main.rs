@@ -6,10 +6,9 @@
 //! nmpc-eval FILE_OR_FOLDER ...   # these scenario files, or every *.toml in these folders
 //!           --out DIR            # output folder, default target/evaluation
 //!           --compare A,B        # scenarios also run by both full controllers, default
-//!                                # 4.2-tracking
-//!           --compare-direct C,D # scenarios also run by the direct full controller only
-//!                                # (the paper's full one takes seconds per solve with
-//!                                # obstacles), default 4.3a-fixed-obstacles-lower-bound
+//!                                # 4.2-tracking,4.3a-fixed-obstacles-lower-bound
+//!           --compare-direct C,D # scenarios also run by the direct full controller only,
+//!                                # default none
 //!           --no-comparison      # none
 //! ```
 //!
@@ -37,7 +36,7 @@ struct Args {
     #[arg(long, value_delimiter = ',', default_values = comparison::DEFAULT_SCENARIOS)]
     compare: Vec<String>,
     /// Scenarios (by name, among those run) that the direct full controller runs too, but not
-    /// the paper's full formulation (seconds per solve with obstacles).
+    /// the paper's full formulation.
     #[arg(long, value_delimiter = ',', default_values = comparison::DEFAULT_DIRECT_SCENARIOS)]
     compare_direct: Vec<String>,
     /// Runs no comparison.
