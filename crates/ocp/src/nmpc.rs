@@ -11,7 +11,7 @@
 //! 2. the arm command `q_m` is read off the adopted solution, `q_κ + (t - τ_κ) u_κ` (exact for
 //!    the model `q̇_m = u`);
 //! 3. the wrist command integrates eq. (13) over the cycle, with `R_w^m` of that `q_m`;
-//! 4. both pass through the [`LimitEnvelope`], so no command ever breaks a position, velocity,
+//! 4. both pass through the [`LimitEnvelope`](crate::envelope::LimitEnvelope), so no command ever breaks a position, velocity,
 //!    acceleration or jerk limit in discrete differences at the robot cycle.
 //!
 //! **The initial state of each OCP is the command state, not the measurement.** An industrial
@@ -94,7 +94,7 @@ pub struct ControllerSettings {
     /// `ω / K`, and near a wrist singularity `J_rotᵀ` cannot correct it at all.
     pub orientation_feedforward: bool,
     /// Braking acceleration of eq. (13)'s rate cap, as a fraction of each wrist joint's
-    /// acceleration limit ([`OrientationController::with_braking`]); 0 gives the paper's plain
+    /// acceleration limit ([`OrientationController::with_braking`](crate::orientation::OrientationController::with_braking)); 0 gives the paper's plain
     /// law. Default 0.5, leaving the other half for the jerk-limited ramps and the feed-forward.
     pub orientation_braking: f64,
 }
