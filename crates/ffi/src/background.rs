@@ -1,95 +1,69 @@
-//! Background execution: the [`Controller`] runs on its own solver thread, ahead of the robot,
-//! and `step()` only takes the next command from a lock-free ring.
+//! Background execution: the solve half of the controller runs on a solver thread, the cycle
+//! half ([`CycleController`]) in `step()`.
 //!
-//! The Rust controller's commands do not depend on the measurement: each OCP starts from the
-//! *command* state (see `nmpc_ocp::nmpc`), and the measurement only raises
-//! [`flags::DEVIATION`]. So the solver thread can run the unchanged controller a fixed
-//! *look-ahead* in front of the robot: it steps it at the robot's grid times `t0 + k cycle` with
-//! its own last command as the measurement, and pushes every command, with its report, into a
-//! single-producer single-consumer [`ring`](crate::ring). It keeps the ring filled to
-//! `lead_cycles`, which covers one solve at its deadline, then sleeps. No control logic is
-//! duplicated here; the controller is the same code as in synchronous mode, and produces the same
-//! stream.
+//! Both halves are the same code as in synchronous mode ([`nmpc_ocp::Controller::step`] is
+//! "solve when due, then the cycle half"); this module only moves data between the two threads,
+//! through two lock-free latest-value snapshots ([`triple_buffer`]):
 //!
-//! `step(t)` takes the command the thread computed for `t`, passes it through a second
-//! [`LimitEnvelope`] of its own (which lets a limit-respecting stream through bit for bit), checks
-//! the measurement for [`flags::DEVIATION`], and returns. It never locks, waits or allocates.
+//! * after every call, `step()` publishes a [`StepSnapshot`]: its [`CommandState`], the plan it
+//!   has queued, and the highest plan id it has decided on ([`CycleController::seen`]);
+//! * the solver thread reads the latest snapshot at `t_s`, predicts the command state at
+//!   `t0 = max(t_s + lead, t0_base + control_horizon)` on the plan the arm will be following
+//!   then (`lead` covers one solve at its deadline, rounded up to the cycle, plus a cycle), solves
+//!   from it, and publishes the [`Plan`]. A new set-up does not wait for the control horizon: it
+//!   is solved for at once, at `t0 = t_s + lead`.
+//! * `step()` queues a published plan when it was predicted from the plan being followed and is
+//!   for the current or the staged set-up, and adopts it when the next command time reaches its
+//!   `t0` ([`CycleController`]'s hand-over rule).
 //!
-//! **A miss** (no command for `t`: the thread fell behind, or the caller's clock left the grid)
-//! stops the arm through the step-side envelope, with limited jerk ([`flags::STOPPING`], status
-//! DEGRADED). The stream is then broken, so the stop is carried through to rest even if commands
-//! arrive again; at rest, the solver thread is re-synchronised there (a `reset` at the current
-//! position, which drops the goal), and commands flow again. The cell must send the goal again.
+//! **The hand-over is deterministic.** The solver thread keeps at most one plan undecided: it
+//! publishes the next one only after `step()` has reported the previous one as followed, queued
+//! or refused. A plan chained from the queued one (a new set-up while a plan is queued) is left
+//! undecided by `step()` until the queued one is adopted, and then adopted in turn. A refused plan
+//! (the arm ran out of its plan meanwhile, or a newer set-up came) is solved again at once. So a
+//! plan is never lost in the snapshot, and no stale plan can splice a command stream it was not
+//! predicted from.
 //!
-//! Set-up calls (`reset`, `set_goal`, `set_obstacles`, `set_height_band`) are handed to the
-//! thread through a mutex-guarded mailbox and wait for its answer: up to one solve. New goals and
-//! obstacles reach the commands one look-ahead later than in synchronous mode; a goal whose start
-//! time is already inside the look-ahead starts at its end.
+//! `step()` never locks, waits or allocates: it reads one snapshot, runs the cycle half, writes
+//! the other snapshot.
+//!
+//! **A miss** (the followed plan's fine horizon runs out: the solver thread stalled or failed
+//! repeatedly) stops the arm through the envelope with limited jerk ([`flags::STOPPING`] |
+//! [`flags::FALLBACK`], status DEGRADED). The set-up is kept: once the arm is at rest, the solver
+//! thread solves from the actual rest state, `step()` adopts that plan a lead later, and the
+//! motion resumes towards the goal (the reference is time-indexed; the OCP catches up within the
+//! limits, as after a miss in synchronous mode).
+//!
+//! Set-up calls (`set_goal`, `set_obstacles`, `set_height_band`) run on the caller's thread and
+//! do not wait for the solver thread: they build the new [`Setup`] (the goal is planned here, from
+//! the current command state), stage it on the step side and post a copy to the solver thread
+//! through a mutex-guarded mailbox (a lock that `step()` never takes). The step side keeps the
+//! previous set-up until it adopts the first plan of the new epoch; anything replaced is dropped
+//! inside a later set-up call, never inside `step()`. `reset` waits (up to 5 s) for the first plan.
 
-use crate::ring::{self, Consumer, Producer};
 use nalgebra::{Isometry3, Vector3, Vector6};
-use nmpc_ocp::envelope::LimitEnvelope;
-use nmpc_ocp::{Controller, Error, StepInfo, flags};
+use nmpc_ocp::{CommandState, Controller, CycleController, Error, Plan, Reference, Setup, StepInfo, flags};
+use nmpc_planner::Planner;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use triple_buffer::{Input, Output, triple_buffer};
 
-/// Difference between the thread's and the emitted command above which [`flags::LIMITED`] is
-/// raised, rad: the same threshold as the controller's own.
-const LIMITED_REPORT: f64 = 1e-4;
-/// Sleep of the idle solver thread, s.
+/// Sleep of the idle solver thread.
 const IDLE: Duration = Duration::from_micros(500);
-/// Solve budget assumed for the look-ahead when the configuration has no deadline, s.
-const UNBOUNDED_BUDGET: f64 = 0.1;
-/// How long a set-up call waits for the solver thread before giving up.
-const ANSWER_TIMEOUT: Duration = Duration::from_secs(30);
-/// How long `reset` waits for the look-ahead to fill.
+/// How long `reset` waits for the first plan.
 const PRIME_TIMEOUT: Duration = Duration::from_secs(5);
+/// Plans the solver thread keeps to predict from: the followed one, the queued one and the one
+/// undecided are among the last three solved.
+const HISTORY: usize = 4;
 
-/// One command computed by the solver thread.
-#[derive(Debug, Clone, Copy)]
-struct Slot {
-    epoch: u64,
-    /// The step time: the command is for `t + cycle`.
-    t: f64,
-    q: Vector6<f64>,
-    v: Vector6<f64>,
-    a: Vector6<f64>,
-    info: StepInfo,
-}
-
-const EMPTY_INFO: StepInfo = StepInfo {
-    solved: false,
-    solve_seconds: 0.0,
-    iterations: 0,
-    status: None,
-    solver_status: 0,
-    min_clearance: f64::INFINITY,
-    position_error: 0.0,
-    orientation_error: 0.0,
-    flags: 0,
-};
-
-enum Request {
-    Reset {
-        t: f64,
-        q: Vector6<f64>,
-    },
-    Goal {
-        goal: Isometry3<f64>,
-        t_start: f64,
-        duration: Option<f64>,
-    },
-    Obstacles {
-        t: f64,
-        spheres: Vec<(Vector3<f64>, Vector3<f64>, f64)>,
-    },
-    Band {
-        z_min: f64,
-        z_max: f64,
-    },
+/// A set-up for the solver thread.
+struct Order {
+    setup: Setup,
+    /// Forget the warm start and the plans (a reset).
+    reset: bool,
 }
 
 /// Why a set-up call failed.
@@ -101,105 +75,124 @@ pub enum Failure {
     Internal(&'static str),
 }
 
-#[derive(Default)]
-struct Mailbox {
-    request: Option<Request>,
-    reply: Option<Result<u64, Failure>>,
+/// What `step()` tells the solver thread after every call.
+#[derive(Debug, Clone, Copy)]
+struct StepSnapshot {
+    /// The command state after the call.
+    state: CommandState,
+    /// Id of the queued plan (0: none): it will be followed from its start.
+    queued: u64,
+    /// The highest plan id decided on ([`CycleController::seen`]).
+    seen: u64,
+    /// Epoch of the newest set-up on the step side (staged or in force).
+    newest: u64,
+}
+
+/// A set-up the solver thread made: the goal re-planned from the rest state after a miss.
+struct Handback {
+    setup: Option<Setup>,
+    /// Epoch of the set-up it was made from: `step()` takes it only while that one is newest.
+    based_on: u64,
 }
 
 struct Shared {
-    mailbox: Mutex<Mailbox>,
-    answered: Condvar,
+    mailbox: Mutex<Option<Order>>,
+    /// Taken by `step()` with `try_lock` (never waiting), by swapping: nothing is dropped there.
+    handback: Mutex<Handback>,
+    /// The last set-up epoch given out: both threads number set-ups from it.
+    epochs: AtomicU64,
     stop: AtomicBool,
-    /// Set by `step` (at rest after a miss) with `resync_state = [t, q]`; taken by the thread.
-    resync: AtomicBool,
-    resync_state: [AtomicU64; 7],
-    /// The solver thread caught a panic outside a request; cleared by a reset.
+    /// The solver thread caught a panic; cleared by a reset.
     faulted: AtomicBool,
+    /// Test hook: the solver thread sleeps this long (µs) before its next solve.
+    stall_us: AtomicU64,
 }
 
-fn lock(m: &Mutex<Mailbox>) -> MutexGuard<'_, Mailbox> {
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl Shared {
+    /// A new set-up epoch, above every one given out.
+    fn next_epoch(&self) -> u64 {
+        self.epochs.fetch_add(1, Ordering::AcqRel) + 1
+    }
 }
 
 /// The step side of a background controller.
 pub struct Background {
     shared: Arc<Shared>,
-    consumer: Consumer<Slot>,
     thread: Option<JoinHandle<()>>,
-    envelope: LimitEnvelope,
-    cycle: f64,
-    deviation_tolerance: f64,
-    lead_cycles: usize,
-    epoch: u64,
-    /// A miss broke the stream: stop to rest, then re-synchronise.
-    diverged: bool,
-    resync_pending: bool,
-    last_info: StepInfo,
-    /// Time of the last step (or reset).
-    last_time: f64,
+    cycle: CycleController,
+    planner: Planner,
+    states: Input<StepSnapshot>,
+    plans: Output<Plan>,
+    slots: usize,
+    band_rows: bool,
 }
 
 /// What one background step did, beyond the command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Miss {
-    /// The command came from the solver thread.
+    /// The command came from a plan.
     None,
-    /// No command for this cycle: the arm is being stopped.
+    /// No plan covers this cycle: the arm is being stopped (or held, before the first plan).
     Stopping,
     /// The solver thread caught a panic; the arm is being stopped until a reset.
     Faulted,
 }
 
 impl Background {
-    /// Moves `controller` onto a new solver thread. It does not produce commands until the
-    /// first [`reset`](Self::reset).
+    /// Moves `controller` (its solve half) onto a new solver thread; the step side gets a
+    /// [`CycleController`] of the same robot and settings. No plan is made before the first
+    /// [`reset`](Self::reset).
     ///
     /// # Errors
-    /// [`Error::InvalidSettings`] when the step-side envelope cannot be built (it can, whenever
-    /// the controller could).
+    /// As [`CycleController::new`] and [`Planner::new`]; [`Error::Config`] when the thread
+    /// cannot start.
     pub fn new(controller: Controller) -> Result<Self, Error> {
         let settings = controller.settings().clone();
-        let cycle = settings.cycle;
-        let budget = if settings.solve_deadline.is_finite() {
-            settings.solve_deadline
-        } else {
-            UNBOUNDED_BUDGET
-        };
-        // One solve at its deadline, plus a cycle of iteration overshoot and the idle sleep.
-        let lead_cycles = ((budget + IDLE.as_secs_f64()) / cycle).ceil() as usize + 2;
-        let envelope = LimitEnvelope::new(controller.robot().limits(), cycle).map_err(|e| Error::InvalidSettings {
-            field: "controller.cycle",
-            problem: e.to_string(),
-        })?;
-        let empty = Slot {
-            epoch: 0,
-            t: f64::NEG_INFINITY,
-            q: Vector6::zeros(),
-            v: Vector6::zeros(),
-            a: Vector6::zeros(),
-            info: EMPTY_INFO,
-        };
-        let (producer, consumer) = ring::channel(2 * lead_cycles, empty);
-        let shared = Arc::new(Shared {
-            mailbox: Mutex::new(Mailbox::default()),
-            answered: Condvar::new(),
-            stop: AtomicBool::new(false),
-            resync: AtomicBool::new(false),
-            resync_state: Default::default(),
-            faulted: AtomicBool::new(false),
+        let robot = controller.robot().clone();
+        let q = controller.command();
+        let cycle = CycleController::new(robot.clone(), settings.clone(), &q)?;
+        let planner = Planner::new(robot, settings.planner)?;
+        let (states, state_out) = triple_buffer(&StepSnapshot {
+            state: cycle.state(),
+            queued: 0,
+            seen: 0,
+            newest: cycle.setup().epoch,
         });
+        let empty = Plan::new(&settings);
+        let (plans_in, plans) = triple_buffer(&empty);
+        let shared = Arc::new(Shared {
+            mailbox: Mutex::new(None),
+            handback: Mutex::new(Handback {
+                setup: None,
+                based_on: 0,
+            }),
+            epochs: AtomicU64::new(cycle.setup().epoch),
+            stop: AtomicBool::new(false),
+            faulted: AtomicBool::new(false),
+            stall_us: AtomicU64::new(0),
+        });
+        let fine = settings.ocp.dt * settings.ocp.intervals as f64;
+        let budget = settings.solve_deadline.min(0.5 * fine);
         let worker = Worker {
-            history: [controller.command(); 2],
+            lead: ((budget / settings.cycle).ceil() + 1.0) * settings.cycle,
+            control_horizon: settings.control_horizon,
+            cycle: settings.cycle,
+            planner: planner.clone(),
             controller,
-            producer,
             shared: shared.clone(),
-            epoch: 0,
-            t0: 0.0,
-            k: 0,
+            states: state_out,
+            plans: plans_in,
+            history: std::array::from_fn(|_| empty.clone()),
+            next_slot: 0,
+            work: empty,
+            undecided: None,
+            dirty: false,
+            fresh: false,
             started: false,
-            cycle,
-            lead_cycles,
         };
         let thread = std::thread::Builder::new()
             .name("nmpc-solver".into())
@@ -207,191 +200,190 @@ impl Background {
             .map_err(|e| Error::Config(format!("cannot start the solver thread: {e}")))?;
         Ok(Self {
             shared,
-            consumer,
             thread: Some(thread),
-            envelope,
             cycle,
-            deviation_tolerance: settings.deviation_tolerance,
-            lead_cycles,
-            epoch: 0,
-            diverged: false,
-            resync_pending: false,
-            last_info: EMPTY_INFO,
-            last_time: f64::NEG_INFINITY,
+            planner,
+            states,
+            plans,
+            slots: settings.ocp.max_spheres,
+            band_rows: settings.ocp.height_band,
         })
     }
 
-    fn request(&mut self, request: Request) -> Result<u64, Failure> {
-        let mut mailbox = lock(&self.shared.mailbox);
-        mailbox.reply = None;
-        mailbox.request = Some(request);
-        let start = Instant::now();
-        loop {
-            if let Some(reply) = mailbox.reply.take() {
-                return reply;
-            }
-            if start.elapsed() > ANSWER_TIMEOUT || self.thread.as_ref().is_none_or(|t| t.is_finished()) {
-                mailbox.request = None;
-                return Err(Failure::Internal("the solver thread does not answer"));
-            }
-            mailbox = self
-                .shared
-                .answered
-                .wait_timeout(mailbox, Duration::from_millis(50))
-                .unwrap_or_else(PoisonError::into_inner)
-                .0;
-        }
+    fn post(&mut self, setup: Setup, reset: bool) {
+        // A set-up the thread has not taken yet is replaced (and dropped here).
+        *lock(&self.shared.mailbox) = Some(Order { setup, reset });
     }
 
-    /// At rest at `q` at time `t`; waits until the look-ahead is filled (at most a few seconds).
+    fn publish_state(&mut self) {
+        self.states.write(StepSnapshot {
+            state: self.cycle.state(),
+            queued: self.cycle.queued().map_or(0, Plan::id),
+            seen: self.cycle.seen(),
+            newest: self.cycle.newest_setup().epoch,
+        });
+    }
+
+    /// At rest at `q` at time `t`; waits until the solver thread has made the first plan, or
+    /// failed to (at most 5 s; `step()` holds the arm still until a plan comes).
     ///
     /// # Errors
-    /// As [`Controller::reset`]; [`Failure::Internal`] when the thread does not answer.
+    /// As [`CycleController::reset`]; [`Failure::Internal`] when the solver thread is gone.
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<(), Failure> {
-        self.shared.resync.store(false, Ordering::Release);
-        self.epoch = self.request(Request::Reset { t, q: *q })?;
-        self.envelope.reset(q);
-        self.diverged = false;
-        self.resync_pending = false;
-        self.last_info = EMPTY_INFO;
-        self.last_time = t;
+        self.cycle.reset(t, q).map_err(Failure::Ocp)?;
+        self.cycle.renumber(self.shared.next_epoch());
+        self.cycle.release();
+        lock(&self.shared.handback).setup = None;
+        self.shared.faulted.store(false, Ordering::Release);
+        self.publish_state();
+        let epoch = self.cycle.setup().epoch;
+        self.post(self.cycle.setup().clone(), true);
+        let seq = self.plans.read().report_seq();
         let start = Instant::now();
-        loop {
-            while self.consumer.front().is_some_and(|s| s.epoch < self.epoch) {
-                self.consumer.advance();
+        while start.elapsed() < PRIME_TIMEOUT {
+            let plan = self.plans.read();
+            // The first plan, or the second solve reported since the call failed (the first
+            // may have been running when the reset came): step() holds the arm still until a
+            // plan comes.
+            if (plan.epoch() == epoch && plan.id() != 0) || plan.report_seq() > seq + 1 {
+                break;
             }
-            if self.consumer.filled() >= self.lead_cycles || start.elapsed() > PRIME_TIMEOUT {
-                return Ok(());
+            if self.thread.as_ref().is_none_or(|t| t.is_finished()) {
+                return Err(Failure::Internal("the solver thread does not answer"));
             }
             std::thread::sleep(IDLE);
         }
+        Ok(())
     }
 
-    /// As [`Controller::set_goal`], applied at the solver thread's time.
+    /// A copy of the newest set-up with the next epoch, the replaced one dropped.
+    fn next_setup(&mut self) -> Setup {
+        self.cycle.release();
+        // A re-planned set-up not taken yet is superseded by this one.
+        lock(&self.shared.handback).setup = None;
+        let mut setup = self.cycle.newest_setup().clone();
+        setup.epoch = self.shared.next_epoch();
+        setup
+    }
+
+    fn install(&mut self, setup: Setup) {
+        self.post(setup.clone(), false);
+        self.cycle.stage(setup);
+        self.publish_state();
+    }
+
+    /// As [`Controller::set_goal`], planned from the current command state; takes effect with
+    /// the next plan.
     ///
     /// # Errors
     /// As [`Controller::set_goal`].
     pub fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> Result<(), Failure> {
-        self.request(Request::Goal {
-            goal: *goal,
-            t_start,
-            duration,
-        })
-        .map(drop)
+        let reference =
+            Controller::plan_goal(&self.planner, &self.cycle.state(), goal, t_start, duration).map_err(Failure::Ocp)?;
+        let mut setup = self.next_setup();
+        setup.reference = reference;
+        self.install(setup);
+        Ok(())
     }
 
-    /// As [`Controller::set_obstacles`].
+    /// As [`Controller::set_obstacles`]; takes effect with the next plan.
     ///
     /// # Errors
     /// As [`Controller::set_obstacles`].
     pub fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<(), Failure> {
-        self.request(Request::Obstacles {
-            t,
-            spheres: spheres.to_vec(),
-        })
-        .map(drop)
+        let mut setup = self.next_setup();
+        setup.set_obstacles(self.slots, t, spheres).map_err(Failure::Ocp)?;
+        self.install(setup);
+        Ok(())
     }
 
-    /// As [`Controller::set_height_band`].
+    /// As [`Controller::set_height_band`]; takes effect with the next plan.
     ///
     /// # Errors
     /// As [`Controller::set_height_band`].
     pub fn set_height_band(&mut self, z_min: f64, z_max: f64) -> Result<(), Failure> {
-        self.request(Request::Band { z_min, z_max }).map(drop)
+        let mut setup = self.next_setup();
+        setup
+            .set_height_band(z_min, z_max, self.band_rows)
+            .map_err(Failure::Ocp)?;
+        self.install(setup);
+        Ok(())
     }
 
     /// The last command.
     pub fn command(&self) -> Vector6<f64> {
-        self.envelope.position()
+        self.cycle.state().q
     }
 
-    /// Commands buffered ahead of the robot, s.
-    pub fn lead(&self) -> f64 {
-        self.consumer.filled() as f64 * self.cycle
+    /// How far the plans reach beyond the last command, s: the followed plan, the queued one,
+    /// and the latest published one when `step()` will queue it. The arm can go on that long
+    /// without a new plan. Lock-free.
+    pub fn lead(&mut self) -> f64 {
+        let state = self.cycle.state();
+        let mut end = if state.covered && state.plan != 0 {
+            self.cycle.plan().end()
+        } else {
+            f64::NEG_INFINITY
+        };
+        let queued = self.cycle.queued().map(|q| (q.id(), q.end()));
+        if let Some((_, e)) = queued {
+            end = end.max(e);
+        }
+        let seen = self.cycle.seen();
+        let published = self.plans.read();
+        let chained = queued.is_some_and(|(id, _)| published.from() == id);
+        if published.id() > seen && (self.cycle.adoptable(published) || chained) {
+            end = end.max(published.end());
+        }
+        (end - state.t).max(0.0)
+    }
+
+    /// Test hook: the solver thread sleeps `seconds` before its next solve (a stalled solver).
+    #[doc(hidden)]
+    pub fn stall_next_solve(&self, seconds: f64) {
+        self.shared.stall_us.store((seconds * 1e6) as u64, Ordering::Release);
     }
 
     /// One robot cycle at `t`; `q_measured = None` skips the deviation check (an invalid
-    /// measurement). Never blocks, never allocates.
+    /// measurement). Never locks, waits or allocates.
     ///
     /// # Errors
-    /// [`Error::InvalidSettings`] (field `t`) for a time before the last step; nothing changes.
+    /// As [`CycleController::step`] (a time before the last step); nothing changes.
     pub fn step(&mut self, t: f64, q_measured: Option<&Vector6<f64>>) -> Result<(Vector6<f64>, StepInfo, Miss), Error> {
-        if t < self.last_time {
-            return Err(Error::InvalidSettings {
-                field: "t",
-                problem: String::new(),
-            });
-        }
-        self.last_time = t;
-        let h = self.cycle;
-        let mut deviation = 0;
-        if let Some(q) = q_measured
-            && (q - self.envelope.position()).amax() > self.deviation_tolerance
-        {
-            deviation = flags::DEVIATION;
-        }
-        let slot = self.take(t);
+        let q = q_measured.copied().unwrap_or_else(|| self.cycle.state().q);
         let faulted = self.shared.faulted.load(Ordering::Acquire);
-        let (q, mut info, miss) = match slot {
-            Some(s) if !self.diverged && !faulted => {
-                let step = self.envelope.step_with_acceleration(&s.q, &s.v, &s.a);
-                let mut info = s.info;
-                if (step.q - s.q).amax() > LIMITED_REPORT {
-                    info.flags |= flags::LIMITED;
-                }
-                self.last_info = info;
-                (step.q, info, Miss::None)
+        let (q, mut info) = if faulted {
+            self.cycle.check(t, &q)?;
+            // No plan from a faulted thread is trusted: stop now.
+            self.cycle.abandon();
+            self.cycle.step(t, &q, None)?
+        } else {
+            let plan = self.plans.read();
+            let newest = self.cycle.newest_setup().epoch;
+            if plan.id() > self.cycle.seen()
+                && plan.epoch() > newest
+                && let Ok(mut handback) = self.shared.handback.try_lock()
+                && handback.based_on == newest
+                && handback.setup.as_ref().is_some_and(|s| s.epoch == plan.epoch())
+            {
+                // The solver thread re-planned the goal from rest: stage its set-up (what was
+                // staged goes back into the slot, to be dropped off this thread).
+                self.cycle.swap_staged(&mut handback.setup);
             }
-            _ => {
-                self.diverged = true;
-                let step = self.envelope.stop();
-                if !faulted && !self.resync_pending && self.envelope.is_at_rest() {
-                    self.post_resync(t + h);
-                }
-                let info = StepInfo {
-                    solved: false,
-                    flags: flags::STOPPING | flags::FALLBACK,
-                    ..self.last_info
-                };
-                (step.q, info, if faulted { Miss::Faulted } else { Miss::Stopping })
-            }
+            self.cycle.step(t, &q, Some(plan))?
         };
-        info.flags |= deviation;
+        self.publish_state();
+        let miss = if faulted {
+            Miss::Faulted
+        } else if info.flags & flags::STOPPING != 0 {
+            Miss::Stopping
+        } else {
+            Miss::None
+        };
+        if miss != Miss::None {
+            info.flags |= flags::STOPPING | flags::FALLBACK;
+        }
         Ok((q, info, miss))
-    }
-
-    /// The command the thread computed for `t`, dropping older ones.
-    fn take(&mut self, t: f64) -> Option<Slot> {
-        let h = self.cycle;
-        while let Some(s) = self.consumer.front() {
-            if s.epoch > self.epoch && self.resync_pending {
-                // The thread has re-synchronised at the position the arm came to rest at.
-                self.epoch = s.epoch;
-                self.resync_pending = false;
-                self.diverged = false;
-            }
-            if s.epoch != self.epoch || s.t < t - 0.5 * h {
-                self.consumer.advance();
-                continue;
-            }
-            if s.t > t + 0.5 * h {
-                return None;
-            }
-            self.consumer.advance();
-            return Some(s);
-        }
-        None
-    }
-
-    fn post_resync(&mut self, t: f64) {
-        let q = self.envelope.position();
-        let state = &self.shared.resync_state;
-        state[0].store(t.to_bits(), Ordering::Relaxed);
-        for i in 0..6 {
-            state[i + 1].store(q[i].to_bits(), Ordering::Relaxed);
-        }
-        self.shared.resync.store(true, Ordering::Release);
-        self.resync_pending = true;
     }
 }
 
@@ -408,16 +400,26 @@ impl Drop for Background {
 /// The solver thread.
 struct Worker {
     controller: Controller,
-    producer: Producer<Slot>,
+    /// Re-plans the goal from the rest state after a miss.
+    planner: Planner,
     shared: Arc<Shared>,
-    epoch: u64,
-    t0: f64,
-    k: u64,
+    states: Output<StepSnapshot>,
+    plans: Input<Plan>,
+    /// The latest solve's result (its solution is the latest solved one).
+    work: Plan,
+    /// The latest solved plans, to predict from the one `step()` follows or has queued.
+    history: [Plan; HISTORY],
+    next_slot: usize,
+    /// The published plan `step()` has not decided on yet.
+    undecided: Option<u64>,
+    /// A set-up arrived (or a plan was refused) that no plan was published for yet.
+    dirty: bool,
+    /// No plan was made since the last reset.
+    fresh: bool,
     started: bool,
+    lead: f64,
+    control_horizon: f64,
     cycle: f64,
-    lead_cycles: usize,
-    /// The last two commands, newest first (for the feed-forward velocity and acceleration).
-    history: [Vector6<f64>; 2],
 }
 
 impl Worker {
@@ -434,86 +436,159 @@ impl Worker {
         }
     }
 
-    fn time(&self) -> f64 {
-        self.t0 + self.k as f64 * self.cycle
+    fn take_order(&mut self) {
+        let Some(order) = lock(&self.shared.mailbox).take() else {
+            return;
+        };
+        if order.reset {
+            self.controller.forget();
+            for p in &mut self.history {
+                *p = Plan::new(self.controller.settings());
+            }
+            self.undecided = None;
+            self.fresh = true;
+            self.shared.faulted.store(false, Ordering::Release);
+        }
+        self.controller.install(order.setup);
+        self.started = true;
+        self.dirty = true;
+    }
+
+    fn solved(&self, id: u64) -> Option<&Plan> {
+        self.history.iter().find(|p| p.id() == id && id != 0)
+    }
+
+    /// The first time on the command grid of `now` at or after `t`.
+    fn on_grid(&self, now: f64, t: f64) -> f64 {
+        now + ((t - now) / self.cycle - 1e-6).ceil().max(0.0) * self.cycle
+    }
+
+    /// The start of the next solve: where the arm will be at `t0`. `None`: nothing to do now.
+    fn next_start(&mut self) -> Option<CommandState> {
+        let snap = *self.states.read();
+        let s = snap.state;
+        // The fate of the undecided plan.
+        let mut chain = None;
+        if let Some(id) = self.undecided {
+            if s.plan == id {
+                self.undecided = None;
+            } else if snap.queued == id {
+                chain = Some(id);
+            } else if snap.seen >= id {
+                // Refused: solve again at once.
+                self.undecided = None;
+                self.dirty = true;
+            } else {
+                // step() has not read it yet: it will within a cycle.
+                return None;
+            }
+        }
+        let (base, earliest) = match chain {
+            // It is queued: chain a new set-up onto it; else it is the next plan.
+            Some(id) if self.dirty => (self.solved(id)?, s.t + self.lead),
+            Some(_) => return None,
+            None if s.covered && s.plan != 0 => {
+                let base = self.solved(s.plan)?;
+                let due = base.t0() + self.control_horizon;
+                if !self.dirty && s.t + self.lead < due - 0.5 * self.cycle {
+                    return None;
+                }
+                (
+                    base,
+                    if self.dirty {
+                        s.t + self.lead
+                    } else {
+                        due.max(s.t + self.lead)
+                    },
+                )
+            }
+            // At rest and not following a plan (after a reset or a miss): solve from rest; the
+            // arm holds still until the plan's start, a lead ahead so that it is adopted at its
+            // start, except right after a reset, whose caller waits for this plan.
+            None if s.is_at_rest() => {
+                let t0 = if self.fresh { s.t } else { s.t + self.lead };
+                let start = CommandState { t: t0, ..s };
+                if !self.fresh {
+                    self.replan_from_rest(&start, snap.newest);
+                }
+                return Some(start);
+            }
+            // Stopping after a miss: wait for the rest state.
+            None => return None,
+        };
+        // The base plan must cover the start: a late start is better than none (the plan is
+        // adopted on arrival, spliced by the envelope), no start is a miss.
+        let mut t0 = self.on_grid(s.t, earliest.max(base.t0()));
+        if t0 > base.end() {
+            t0 = self.on_grid(s.t, base.end() - self.cycle);
+        }
+        if t0 <= s.t {
+            return None;
+        }
+        base.predict(&s, t0)
+    }
+
+    /// After a miss the arm rests off the goal's time-indexed reference, which has moved on: plan
+    /// the goal again from the rest state, and hand the new set-up to `step()`. Keeps the reference if it is at rest there, or if planning fails.
+    /// `newest` is the newest set-up on the step side: the new one replaces it (a re-plan `step()`
+    /// has not taken is made again from that one).
+    fn replan_from_rest(&mut self, start: &CommandState, newest: u64) {
+        let setup = self.controller.setup();
+        let Reference::Plan(plan) = &setup.reference else {
+            return;
+        };
+        let t = start.t;
+        if (plan.position(t) - start.q).amax() < 1e-9 && plan.velocity(t).amax() == 0.0 {
+            return;
+        }
+        // The goal's own duration (the rest of the way is shorter), else the shortest within the
+        // limits; the shortest runs at a limit, which leaves the OCP no room to catch up.
+        let goal = plan.tool_pose(plan.t1());
+        let Ok(reference) = Controller::plan_goal(&self.planner, start, &goal, t, Some(plan.duration()))
+            .or_else(|_| Controller::plan_goal(&self.planner, start, &goal, t, None))
+        else {
+            return;
+        };
+        let mut new = setup.clone();
+        new.reference = reference;
+        new.epoch = self.shared.next_epoch();
+        let copy = new.clone();
+        self.controller.install(new);
+        // The reference now starts at the arm: the reference is the better guess.
+        self.controller.forget();
+        // What was in the slot (an older hand-back, or a set-up `step()` swapped out) is dropped
+        // here, on the solver thread.
+        *lock(&self.shared.handback) = Handback {
+            setup: Some(copy),
+            based_on: newest,
+        };
     }
 
     /// One unit of work; false when there was nothing to do.
     fn turn(&mut self) -> bool {
-        let request = lock(&self.shared.mailbox).request.take();
-        if let Some(request) = request {
-            let reply = match catch_unwind(AssertUnwindSafe(|| self.apply(request))) {
-                Ok(reply) => reply.map_err(Failure::Ocp),
-                Err(_) => Err(Failure::Internal("the solver thread panicked")),
-            };
-            lock(&self.shared.mailbox).reply = Some(reply);
-            self.shared.answered.notify_all();
-            return true;
-        }
-        if self.shared.resync.swap(false, Ordering::AcqRel) {
-            let state = &self.shared.resync_state;
-            let t = f64::from_bits(state[0].load(Ordering::Relaxed));
-            let q = Vector6::from_fn(|i, _| f64::from_bits(state[i + 1].load(Ordering::Relaxed)));
-            if self.restart(t, &q).is_err() {
-                self.shared.faulted.store(true, Ordering::Release);
-            }
-            return true;
-        }
-        if !self.started || self.shared.faulted.load(Ordering::Acquire) || self.producer.filled() >= self.lead_cycles {
+        self.take_order();
+        if !self.started || self.shared.faulted.load(Ordering::Acquire) {
             return false;
         }
-        let t = self.time();
-        match self.controller.step(t, &self.history[0]) {
-            Ok((q, info)) => {
-                let h = self.cycle;
-                let v = (q - self.history[0]) / h;
-                let a = (v - (self.history[0] - self.history[1]) / h) / h;
-                self.history = [q, self.history[0]];
-                let pushed = self.producer.push(Slot {
-                    epoch: self.epoch,
-                    t,
-                    q,
-                    v,
-                    a,
-                    info,
-                });
-                debug_assert!(pushed, "the ring holds twice the look-ahead");
-                self.k += 1;
-            }
-            // Only a time before the last step or NaN, which the grid cannot produce.
-            Err(_) => self.shared.faulted.store(true, Ordering::Release),
+        let Some(start) = self.next_start() else {
+            return false;
+        };
+        let stall = self.shared.stall_us.swap(0, Ordering::AcqRel);
+        if stall > 0 {
+            std::thread::sleep(Duration::from_micros(stall));
         }
+        let (solved, _) = self.controller.solve_from(&start, &mut self.work);
+        if solved {
+            self.history[self.next_slot].copy_from(&self.work);
+            self.next_slot = (self.next_slot + 1) % HISTORY;
+            self.undecided = Some(self.work.id());
+            self.dirty = false;
+            self.fresh = false;
+        }
+        // A failed solve publishes its report with the last solved plan, which step() has
+        // already decided on (no plan is undecided when a solve starts, or it is queued).
+        self.plans.input_buffer_mut().copy_from(&self.work);
+        self.plans.publish();
         true
-    }
-
-    fn restart(&mut self, t: f64, q: &Vector6<f64>) -> Result<u64, Error> {
-        self.controller.reset(t, q)?;
-        self.epoch += 1;
-        self.t0 = t;
-        self.k = 0;
-        self.history = [*q; 2];
-        self.started = true;
-        self.shared.faulted.store(false, Ordering::Release);
-        Ok(self.epoch)
-    }
-
-    fn apply(&mut self, request: Request) -> Result<u64, Error> {
-        match request {
-            Request::Reset { t, q } => self.restart(t, &q),
-            Request::Goal {
-                goal,
-                t_start,
-                duration,
-            } => {
-                let t_start = if self.started {
-                    t_start.max(self.time())
-                } else {
-                    t_start
-                };
-                self.controller.set_goal(&goal, t_start, duration).map(|()| self.epoch)
-            }
-            Request::Obstacles { t, spheres } => self.controller.set_obstacles(t, &spheres).map(|()| self.epoch),
-            Request::Band { z_min, z_max } => self.controller.set_height_band(z_min, z_max).map(|()| self.epoch),
-        }
     }
 }

@@ -320,11 +320,21 @@ impl NmpcController {
         }
     }
 
-    /// Commands computed ahead of the robot, s (0 in synchronous mode).
-    pub fn lead(&self) -> f64 {
-        match &self.engine {
+    /// Background mode: how far the plans reach beyond the last command, s (0 in synchronous
+    /// mode).
+    pub fn lead(&mut self) -> f64 {
+        match &mut self.engine {
             Engine::Synchronous(_) => 0.0,
             Engine::Background(b) => b.lead(),
+        }
+    }
+
+    /// Background mode: the solver thread sleeps `seconds` before its next solve (for tests of
+    /// a stalled solver; not part of the C API). No effect in synchronous mode.
+    #[doc(hidden)]
+    pub fn stall_solver(&self, seconds: f64) {
+        if let Engine::Background(b) = &self.engine {
+            b.stall_next_solve(seconds);
         }
     }
 

@@ -21,7 +21,7 @@ fn paper_motion(ctl: &mut Ctl, background: bool) -> (Vec<[f64; 6]>, Vec<NmpcStat
     for i in 0..875 {
         if background {
             // Give the solver thread the time a real cycle would (outside the call).
-            ctl.wait_lead(2.0);
+            ctl.wait_lead(PACE);
         }
         let (s, cmd, info) = ctl.step(i as f64 * 0.004, &q);
         assert!(s.wrote_command(), "cycle {i}: {s:?} {}", ctl.error());
@@ -57,10 +57,11 @@ fn paper_motion_background() {
 }
 
 #[test]
-fn both_modes_emit_the_same_stream() {
-    // The background thread runs the same controller on the same grid: the same commands, up to
-    // the rounding of IPOPT/MUMPS/BLAS, which differs between two problem instances (memory
-    // alignment) by about 1e-12 rad and grows to a few 1e-7 rad through the solver's tolerance.
+fn both_modes_track_the_paper_motion_alike() {
+    // The modes run the same two halves, but the background solver starts each OCP from the
+    // state predicted off the followed plan (not the envelope's) and a lead earlier, so the
+    // streams are not bit-equal: both reach the goal to < 1 mm (above), and they stay within
+    // 5 mrad of each other along the way (measured: a few 1e-4 rad).
     let mut sync = Ctl::new(&config("synchronous")).unwrap();
     let mut back = Ctl::new(&config("background")).unwrap();
     let (a, _) = paper_motion(&mut sync, false);
@@ -71,7 +72,12 @@ fn both_modes_emit_the_same_stream() {
         .map(|(x, y)| x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max))
         .fold(0.0, f64::max);
     println!("streams differ by at most {worst:.3e} rad");
-    assert!(worst < 1e-5, "streams differ by {worst} rad");
+    assert!(worst < 5e-3, "streams differ by {worst} rad");
+    let (ea, eb) = (
+        goal_error(&sync, &a[a.len() - 1], GOAL),
+        goal_error(&back, &b[b.len() - 1], GOAL),
+    );
+    assert!(ea < 1e-3 && eb < 1e-3, "final errors {ea} m, {eb} m");
 }
 
 #[test]
@@ -165,7 +171,7 @@ fn non_finite_input_leaves_outputs_untouched() {
         let mut stream = Vec::new();
         for i in 0..150 {
             if mode == "background" {
-                ctl.wait_lead(2.0);
+                ctl.wait_lead(PACE);
             }
             let t = i as f64 * 0.004;
             let (s, cmd, info) = if i % 7 == 3 {

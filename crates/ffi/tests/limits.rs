@@ -119,7 +119,9 @@ fn run(mode: &str, ops: &[Op]) -> Result<(), TestCaseError> {
         match op {
             Op::Step(m) | Op::Hurry(m) => {
                 if background && matches!(op, Op::Step(_)) {
-                    ctl.wait_lead_at_most(1.0, 0.02);
+                    // The solver thread gets up to 5 real cycles to extend the plans; after a
+                    // hostile set-up it may not manage (a miss), which the envelope must absorb.
+                    ctl.wait_lead_at_most(PACE, 0.02);
                 }
                 let (s, cmd, _) = ctl.step(t, &step(m, &q));
                 let cmd = match (s, m) {

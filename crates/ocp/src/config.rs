@@ -71,8 +71,8 @@ pub enum ExecutionMode {
     /// simulations and benchmarks.
     #[default]
     Synchronous,
-    /// A solver thread runs the controller a look-ahead in front of the robot; `step()` takes the
-    /// next command from a lock-free ring and never waits for it (`docs/c-api.md`).
+    /// A solver thread solves continuously from the latest state; `step()` only interpolates and
+    /// never waits for it.
     Background,
 }
 

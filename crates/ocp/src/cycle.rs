@@ -257,6 +257,9 @@ pub struct CycleController {
     /// An adoptable plan that is not due yet, kept until it is (the snapshot it came in may be
     /// replaced meanwhile by its successor).
     next: Plan,
+    /// The highest plan id offered and decided on (queued, adopted or refused); a plan chained
+    /// from the queued one is left undecided until that one is adopted.
+    seen: u64,
     /// The followed plan ran out: the arm is being stopped, and only a plan solved from the
     /// actual state (`from` 0) is adopted.
     exhausted: bool,
@@ -290,6 +293,7 @@ impl CycleController {
             staged_spent: false,
             plan: Plan::new(&settings),
             next: Plan::new(&settings),
+            seen: 0,
             exhausted: false,
             covered: false,
             t_command: 0.0,
@@ -327,6 +331,12 @@ impl CycleController {
     /// The adoptable plan kept until its start, if any.
     pub fn queued(&self) -> Option<&Plan> {
         (self.next.id != 0).then_some(&self.next)
+    }
+
+    /// The highest plan id offered and decided on: queued, adopted or refused. A solver thread
+    /// reads it to learn the fate of the plans it published (see [`step`](Self::step)).
+    pub fn seen(&self) -> u64 {
+        self.seen
     }
 
     /// The command state after the last command.
@@ -387,6 +397,22 @@ impl CycleController {
         self.staged_spent = false;
     }
 
+    /// Stages the set-up in `slot` without allocating or dropping: what was staged (a set-up not
+    /// yet in force, or one replaced) goes back into `slot`, for the caller to drop elsewhere.
+    /// For a set-up made by a solver thread from the newest one (see `stage`).
+    pub fn swap_staged(&mut self, slot: &mut Option<Setup>) {
+        if slot.is_some() {
+            std::mem::swap(&mut self.staged, slot);
+            self.staged_spent = false;
+        }
+    }
+
+    /// Renumbers the current set-up (after a [`reset`](Self::reset), by a caller that numbers
+    /// set-ups itself; plans for the old number are no longer adopted).
+    pub fn renumber(&mut self, epoch: u64) {
+        self.setup.epoch = epoch;
+    }
+
     /// The newest set-up given: the staged one if it is not yet in force, else the current one.
     pub fn newest_setup(&self) -> &Setup {
         match &self.staged {
@@ -403,11 +429,19 @@ impl CycleController {
         }
     }
 
+    /// Drops the followed and the queued plan: the next [`step`](Self::step) stops the arm (a
+    /// plan source that can no longer be trusted). The set-up is kept.
+    pub fn abandon(&mut self) {
+        self.plan.id = 0;
+        self.next.id = 0;
+        self.exhausted = false;
+    }
+
     /// Checks the inputs of a [`step`](Self::step).
     ///
     /// # Errors
     /// As [`step`](Self::step).
-    pub(crate) fn check(&self, t: f64, q_measured: &Vector6<f64>) -> Result<()> {
+    pub fn check(&self, t: f64, q_measured: &Vector6<f64>) -> Result<()> {
         if !t.is_finite() || !q_measured.iter().all(|v| v.is_finite()) {
             return Err(Error::NotFinite { what: "step input" });
         }
@@ -456,8 +490,18 @@ impl CycleController {
                 self.failed = !p.solved;
                 flags |= p.flags;
             }
-            if self.adoptable(p) && p.id != self.next.id {
-                self.next.copy_from(p);
+            if p.id > self.seen {
+                if self.adoptable(p) {
+                    // A newer plan from the followed one supersedes a queued plan: it was
+                    // predicted from the followed plan at its own start, which that plan covers.
+                    if p.id != self.next.id {
+                        self.next.copy_from(p);
+                    }
+                    self.seen = p.id;
+                } else if self.next.id == 0 || p.from != self.next.id {
+                    self.seen = p.id;
+                }
+                // Else it was chained from the queued plan: decided once that one is adopted.
             }
         }
         if self.next.id != 0 && self.acceptable(&self.next, t_next) {
@@ -471,6 +515,9 @@ impl CycleController {
             self.next.id = 0;
             self.exhausted = false;
             solved = true;
+        } else if self.next.id != 0 && (!self.adoptable(&self.next) || self.next.end() < t_next) {
+            // It can never be adopted now (the followed plan changed or ran out, or it expired).
+            self.next.id = 0;
         }
         if self.failed && self.plan.id != 0 && !solved {
             flags |= flags::FALLBACK;

@@ -121,14 +121,13 @@ impl Ctl {
         s
     }
 
-    /// Waits (outside the timed cycle) until the solver thread is `cycles` commands ahead.
+    /// Waits (outside the timed cycle) until the plans reach `cycles` commands ahead, at most 5 s.
     pub fn wait_lead(&mut self, cycles: f64) {
         self.wait_lead_at_most(cycles, 5.0);
     }
 
-    /// As [`Ctl::wait_lead`], at most `seconds`: a caller whose cycles come on time whatever the
-    /// solver thread does (while the arm stops after a miss, the thread does not extend the
-    /// look-ahead, and an unbounded wait would only slow the caller down).
+    /// Waits (outside the timed cycle) until the plans reach `cycles` commands ahead, at most
+    /// `seconds`: a caller whose cycles come on time whatever the solver thread does.
     pub fn wait_lead_at_most(&mut self, cycles: f64, seconds: f64) {
         let start = std::time::Instant::now();
         while self.lead() < cycles * 0.004 - 1e-9 && start.elapsed().as_secs_f64() < seconds {
@@ -146,6 +145,13 @@ impl Ctl {
         pose
     }
 }
+
+/// Plan reach the background tests wait for before a step, cycles: all but one cycle of the
+/// fine horizon (100 ms). The steps then wait for the solver thread once per plan, right after
+/// adopting one, which is where a real-time solver thread finds them (it predicts `lead`, 36 ms
+/// with the defaults, 56 ms without a deadline, ahead), however fast the test steps.
+#[allow(dead_code)]
+pub const PACE: f64 = 24.0;
 
 impl Drop for Ctl {
     fn drop(&mut self) {
