@@ -1,6 +1,9 @@
 //! Background mode in real time (one step every 4 ms of wall time, as a PLC calls it): how fast a
-//! new goal takes effect, and what a stalled solver thread does (a miss, a controlled stop, and
-//! the motion resumed to the same goal).
+//! new goal takes effect, what set-ups in quick succession do to the hand-over, and what a stalled
+//! solver thread does (a miss, a controlled stop, and the motion resumed to the same goal).
+//!
+//! The tests take turns (`REAL_TIME`): IPOPT solves hold one process-wide lock, so two real-time
+//! tests at once would delay each other's solver threads.
 #![allow(clippy::unwrap_used)] // helpers outside #[test] functions
 
 mod common;
@@ -9,9 +12,16 @@ use common::*;
 use nmpc_decomp::NmpcStatus::*;
 use nmpc_decomp::*;
 use nmpc_kinematics::Robot;
+use std::sync::{Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
 const H: f64 = 0.004;
+
+static REAL_TIME: Mutex<()> = Mutex::new(());
+
+fn real_time() -> MutexGuard<'static, ()> {
+    REAL_TIME.lock().unwrap_or_else(PoisonError::into_inner)
+}
 
 /// Sleeps until wall time `start + i·H`.
 fn pace(start: Instant, i: usize) {
@@ -23,6 +33,7 @@ fn pace(start: Instant, i: usize) {
 
 #[test]
 fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon() {
+    let _turn = real_time();
     let mut ctl = Ctl::new("mode = \"background\"\n").unwrap();
     let q0 = start_q();
     let mut delays = Vec::new();
@@ -61,6 +72,7 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon() 
 
 #[test]
 fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal() {
+    let _turn = real_time();
     let mut ctl = Ctl::new("mode = \"background\"\n").unwrap();
     let q0 = start_q();
     assert_eq!(ctl.reset(0.0, &q0), NMPC_OK, "{}", ctl.error());
@@ -101,6 +113,56 @@ fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal() {
     );
     assert!(stopping > 0, "the stall caused a miss");
     assert!(resumed, "the motion resumed after the stop");
+    // The goal is planned again from the rest state: one stop, no second miss while catching up.
+    assert_eq!(stops, 1, "the motion resumed without further stops");
     assert!(error < 1e-3, "final error {error} m: the goal was kept");
+    check_limits(Robot::staubli_tx2_90().limits(), H, &q0, &commands).unwrap();
+}
+
+#[test]
+fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal() {
+    let _turn = real_time();
+    // Without a deadline (lead 56 ms): reversing a motion takes 11-15 iterations, about 30 ms
+    // on this machine, which the default 30 ms deadline turns into failed solves and a miss.
+    // This test is about the hand-over, so no solve may fail.
+    let mut ctl = Ctl::new(&config("background")).unwrap();
+    let q0 = start_q();
+    assert_eq!(ctl.reset(0.0, &q0), NMPC_OK, "{}", ctl.error());
+    assert_eq!(ctl.goal(&tool_down(GOAL), 0.1, DURATION), NMPC_OK, "{}", ctl.error());
+    let away = NmpcSphere {
+        center: [-1.5, 1.5, 1.0],
+        velocity: [0.0; 3],
+        radius: 0.1,
+    };
+    let last = [0.5, 0.1, -0.30];
+    let start = Instant::now();
+    let mut q = q0;
+    let mut commands = Vec::new();
+    let mut stopping = 0;
+    for i in 0..1250 {
+        pace(start, i);
+        let t = i as f64 * H;
+        // Mid-motion, set-ups one or two cycles apart, each replacing the one before before a
+        // plan for it can be adopted: a new goal, obstacles, another goal, a band, obstacles.
+        match i {
+            150 => assert_eq!(ctl.goal(&tool_down(START), t, 0.0), NMPC_OK, "{}", ctl.error()),
+            151 => assert_eq!(ctl.obstacles(t, &[away]), NMPC_OK, "{}", ctl.error()),
+            153 => assert_eq!(ctl.goal(&tool_down(last), t, 0.0), NMPC_OK, "{}", ctl.error()),
+            154 => assert_eq!(ctl.band(-1.0, 2.0), NMPC_OK, "{}", ctl.error()),
+            156 => assert_eq!(ctl.obstacles(t, &[away, away]), NMPC_OK, "{}", ctl.error()),
+            _ => {}
+        }
+        let (s, cmd, info) = ctl.step(t, &q);
+        assert!(s.wrote_command(), "cycle {i}: {s:?}");
+        if info.flags & NMPC_FLAG_STOPPING != 0 {
+            stopping += 1;
+        }
+        q = cmd;
+        commands.push(cmd);
+    }
+    let error = goal_error(&ctl, &q, last);
+    println!("{stopping} stopping cycles, final error {:.4} mm", error * 1e3);
+    assert_eq!(stopping, 0, "no set-up made the arm miss a plan");
+    assert!(error < 1e-3, "final error {error} m from the last goal");
     check_limits(Robot::staubli_tx2_90().limits(), H, &q0, &commands).unwrap();
 }
