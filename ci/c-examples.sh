@@ -57,7 +57,8 @@ echo "== run"
 
 echo "== run under AddressSanitizer + UBSan (leak detection on)"
 # IPOPT is several times slower under ASan (it allocates in every iteration): no wall-clock
-# deadline in synchronous mode, and a 0.5 s budget (look-ahead) in background mode.
+# deadline in synchronous mode, and a 0.5 s deadline in background mode (the solver thread then
+# plans 56 ms ahead: the lead is capped at half the fine horizon).
 sed 's/^solve_deadline = inf.*/solve_deadline = 0.5/' config/deterministic.toml > "$WORK/asan_background.toml"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:exitcode=86
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1

@@ -134,7 +134,8 @@ typedef uint32_t NmpcMode;
 // Mode: the OCP is solved inside `nmpc_controller_step` when due (deterministic).
 #define NMPC_MODE_SYNCHRONOUS 0
 
-// Mode: a solver thread computes commands ahead; `nmpc_controller_step` never waits for it.
+// Mode: a solver thread solves from the latest state; `nmpc_controller_step` only follows its
+// plans and never waits for it.
 #define NMPC_MODE_BACKGROUND 1
 
 #ifdef __cplusplus
@@ -208,7 +209,8 @@ const char *nmpc_controller_last_error(const struct NmpcController *ctl);
 // Puts the controller at rest at `q` (radians, inside the joint bounds) at time `t` (s):
 // forgets the goal, the solutions and the warm starts; keeps the obstacles and the height band.
 // Clears the poison of an earlier NMPC_ERR_INTERNAL. In background mode it waits until the
-// solver thread has filled its look-ahead (one solve, a few ms); call it before the cycle runs.
+// solver thread has made the first plan (one cold solve, a few ms; at most 5 s); call it before
+// the cycle runs.
 //
 // Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, or q outside the bounds).
 //
@@ -222,8 +224,8 @@ enum NmpcStatus nmpc_controller_reset(struct NmpcController *ctl, double t, cons
 //
 // Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, not a rigid transform),
 // NMPC_ERR_UNREACHABLE, NMPC_ERR_PLANNER (e.g. the duration is too short), NMPC_ERR_NOT_RESET.
-// Background mode: waits for the solver thread to take the goal (up to one solve); a start
-// inside the look-ahead is moved to its end.
+// Background mode: plans on the caller's thread from the current command and does not wait for
+// the solver thread; the goal takes effect with its next plan (about 40 ms, docs/c-api.md).
 //
 // # Safety
 // `ctl` is NULL or a live handle used by no other thread; `pose` is NULL or points to 16
@@ -237,8 +239,8 @@ enum NmpcStatus nmpc_controller_set_goal(struct NmpcController *ctl,
 // NULL when `n == 0` (no obstacles). The set is unchanged on failure.
 //
 // Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, negative radius, more spheres
-// than `ocp.max_spheres`). Background mode: waits for the solver thread to take the set (up to
-// one solve).
+// than `ocp.max_spheres`). Background mode: does not wait for the solver thread; the set takes
+// effect with its next plan.
 //
 // # Safety
 // `ctl` is NULL or a live handle used by no other thread; `spheres` is NULL or points to `n`
@@ -309,8 +311,9 @@ enum NmpcStatus nmpc_controller_cycle(const struct NmpcController *ctl, double *
 // `ctl` is NULL or a live handle; `mode` is NULL or valid for a write.
 enum NmpcStatus nmpc_controller_mode(const struct NmpcController *ctl, NmpcMode *mode);
 
-// Writes how far ahead of the robot the solver thread has computed commands (s) to `seconds`:
-// 0 in synchronous mode. A value near 0 in background mode means misses are imminent.
+// Writes how far the plans reach beyond the last command (s) to `seconds`: the time the arm can
+// go on without a new plan (background mode), 0 in synchronous mode. A value near 0 in
+// background mode means a miss is imminent.
 // Lock-free; may be called from the cycle.
 //
 // # Safety
