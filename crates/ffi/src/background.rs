@@ -42,7 +42,7 @@
 //! inside a later set-up call, never inside `step()`. `reset` waits (up to 5 s) for the first plan.
 
 use nalgebra::{Isometry3, Vector3, Vector6};
-use nmpc_ocp::{CommandState, Controller, CycleController, Error, Plan, Reference, Setup, StepInfo, flags};
+use nmpc_ocp::{CommandState, Controller, CycleController, Error, Plan, Setup, StepInfo, flags};
 use nmpc_planner::Planner;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -528,25 +528,13 @@ impl Worker {
         base.predict(&s, t0)
     }
 
-    /// After a miss the arm rests off the goal's time-indexed reference, which has moved on: plan
-    /// the goal again from the rest state, and hand the new set-up to `step()`. Keeps the reference if it is at rest there, or if planning fails.
+    /// After a miss the arm rests off the goal's time-indexed reference: plan the goal again from
+    /// the rest state ([`Setup::replanned_from_rest`]) and hand the new set-up to `step()`.
     /// `newest` is the newest set-up on the step side: the new one replaces it (a re-plan `step()`
     /// has not taken is made again from that one).
     fn replan_from_rest(&mut self, start: &CommandState, newest: u64) {
         let setup = self.controller.setup();
-        let Reference::Plan(plan) = &setup.reference else {
-            return;
-        };
-        let t = start.t;
-        if (plan.position(t) - start.q).amax() < 1e-9 && plan.velocity(t).amax() == 0.0 {
-            return;
-        }
-        // The goal's own duration (the rest of the way is shorter), else the shortest within the
-        // limits; the shortest runs at a limit, which leaves the OCP no room to catch up.
-        let goal = plan.tool_pose(plan.t1());
-        let Ok(reference) = Controller::plan_goal(&self.planner, start, &goal, t, Some(plan.duration()))
-            .or_else(|_| Controller::plan_goal(&self.planner, start, &goal, t, None))
-        else {
+        let Some(reference) = setup.replanned_from_rest(&self.planner, start) else {
             return;
         };
         let mut new = setup.clone();

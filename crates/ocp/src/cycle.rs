@@ -7,24 +7,29 @@
 //! [`Controller::step`](crate::Controller::step) is "solve when due, then this"; the background
 //! mode of the C ABI runs the same two halves on two threads.
 //!
-//! **Hand-over.** A plan is adopted when it is new (its id differs from the one followed), covers
-//! the next command time, was solved from the state predicted off the plan being followed
-//! ([`Plan::from`] equals that plan's id, 0 for none), and was solved for the current set-up
-//! ([`Setup::epoch`]), or for the one staged by [`CycleController::stage`], which then replaces
-//! the current one. Anything else is ignored, so a stale plan can never splice a command stream
-//! it was not predicted from. When the followed plan's fine horizon runs out, the envelope stops
-//! the arm ([`flags::STOPPING`]); the set-up (the goal) is kept.
+//! **Hand-over.** A plan offered to [`CycleController::step`] is queued when it is new (its id is
+//! above [`CycleController::seen`]), was predicted from the plan being followed ([`Plan::from`]
+//! equals that plan's id, 0 for none), and was solved for the current set-up ([`Setup::epoch`])
+//! or for the one staged by [`CycleController::stage`], which then replaces the current one. A
+//! queued plan is adopted when the next command time reaches its start; a newer plan from the
+//! followed one supersedes it. A plan chained from the queued one is left undecided (not
+//! `seen`) until that one is adopted. Anything else is refused, so a stale plan can never splice
+//! a command stream it was not predicted from; a queued plan that can no longer be adopted is
+//! dropped. When the followed plan's fine horizon runs out, the envelope stops the arm
+//! ([`flags::STOPPING`]); the set-up (the goal) is kept.
 
 use crate::envelope::LimitEnvelope;
 use crate::error::{Error, Result};
 use crate::ipopt::SolveReport;
-use crate::nmpc::{ControllerSettings, Solution, StepInfo, check_band, flags, replace_obstacles, step_info};
+use crate::nmpc::{
+    Controller, ControllerSettings, Solution, StepInfo, check_band, flags, replace_obstacles, step_info,
+};
 use crate::orientation::OrientationController;
 use crate::problem::Sphere;
 use crate::reference::Reference;
 use nalgebra::{Vector3, Vector6};
 use nmpc_kinematics::{Robot, join, split};
-use nmpc_planner::JointState;
+use nmpc_planner::{JointState, Planner};
 
 /// Difference between the requested and the emitted command above which [`flags::LIMITED`] is
 /// raised, rad (about 0.05 mm at the tool of the TX2-90).
@@ -107,6 +112,26 @@ impl Setup {
         check_band(z_min, z_max, rows)?;
         self.band = (z_min, z_max);
         Ok(())
+    }
+
+    /// The goal planned again from the rest state `start` (at `start.t`), for a motion that a miss
+    /// interrupted: its time-indexed reference has moved on while the arm stopped, and catching
+    /// up with it from rest can cost solves beyond their deadline. Takes the goal's own duration
+    /// (the rest of the way is shorter), else the shortest within the limits (which runs at a
+    /// limit and leaves the OCP no room). `None` when the reference is not a planned goal, is at
+    /// rest at `start` already, or cannot be planned again.
+    pub fn replanned_from_rest(&self, planner: &Planner, start: &CommandState) -> Option<Reference> {
+        let Reference::Plan(plan) = &self.reference else {
+            return None;
+        };
+        let t = start.t;
+        if (plan.position(t) - start.q).amax() < 1e-9 && plan.velocity(t).amax() == 0.0 {
+            return None;
+        }
+        let goal = plan.tool_pose(plan.t1());
+        Controller::plan_goal(planner, start, &goal, t, Some(plan.duration()))
+            .or_else(|_| Controller::plan_goal(planner, start, &goal, t, None))
+            .ok()
     }
 
     /// Holding `q`, without obstacles or band, epoch 0, with room for `max_spheres` obstacles.

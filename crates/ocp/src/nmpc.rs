@@ -449,12 +449,24 @@ impl Controller {
     /// One robot cycle at time `t` with the measured joints: returns the command for `t + cycle`.
     /// Solves the OCP from the command state when the control horizon is due
     /// ([`solve_from`](Self::solve_from)), then runs the cycle half ([`CycleController::step`]).
+    /// After a miss, at rest, the goal is first planned again from the rest state
+    /// ([`Setup::replanned_from_rest`]); that path allocates.
     ///
     /// # Errors
     /// [`Error::NotFinite`] for NaN/inf in `t` or `q_measured`, or a `t` earlier than the last
     /// step; the previous command is held (nothing changes).
     pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<(Vector6<f64>, StepInfo)> {
         self.cycle.check(t, q_measured)?;
+        let state = self.cycle.state();
+        if state.plan == 0 && self.cycle.plan().id() != 0 && !state.covered && state.is_at_rest() {
+            // A miss stopped the arm: plan the goal again from here (as the background mode does).
+            let start = CommandState { t, ..state };
+            if let Some(reference) = self.cycle.setup().replanned_from_rest(&self.planner, &start) {
+                self.next_epoch().reference = reference;
+                self.forget();
+                self.next_solve = t;
+            }
+        }
         if self.plan.id == 0 || t >= self.next_solve - 1e-12 {
             let state = CommandState {
                 t,

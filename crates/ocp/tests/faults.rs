@@ -9,7 +9,8 @@ mod common;
 
 use common::*;
 use nalgebra::{Vector3, Vector6};
-use nmpc_ocp::{ControllerSettings, Error, flags};
+use nmpc_ocp::{CommandState, ControllerSettings, CycleController, Error, Plan, flags};
+use nmpc_planner::Planner;
 
 const Z: f64 = -0.405;
 const T_END: f64 = 3.5;
@@ -225,4 +226,58 @@ fn impossible_deadline_stops_within_the_limits() {
         tail.iter().all(|q| q == &tail[0]),
         "not at rest: last 50 commands spread {tail_spread} rad"
     );
+}
+
+#[test]
+fn a_miss_mid_motion_resumes_to_the_goal_after_a_re_plan_from_rest() {
+    // The two halves, as the C API's background mode runs them: no solve from 1.0 s to 1.8 s (a
+    // stalled solver thread), so the plan runs out and the arm stops; at rest, the goal is
+    // planned again from there, and the motion resumes without a second stop.
+    let (mut solver, q0) = paper_controller(deterministic(), Z);
+    let robot = solver.robot().clone();
+    let settings = solver.settings().clone();
+    let planner = Planner::new(robot.clone(), settings.planner).unwrap();
+    let mut cycle = CycleController::new(robot.clone(), settings.clone(), &q0).unwrap();
+    let goal = goal_pose(Z);
+    cycle.reset(0.0, &q0).unwrap();
+    solver.reset(0.0, &q0).unwrap();
+    solver.set_goal(&goal, T0, Some(DURATION)).unwrap();
+    cycle.stage(solver.setup().clone());
+    let mut plan = Plan::new(&settings);
+    let h = settings.cycle;
+    let (mut q, mut commands) = (q0, Vec::new());
+    let (mut stops, mut stopping, mut replanned) = (0, false, false);
+    for i in 0..(T_END / h) as usize {
+        let t = i as f64 * h;
+        let state = CommandState { t, ..cycle.state() };
+        let stopped = state.plan == 0 && !state.covered && state.is_at_rest();
+        if stopped && let Some(reference) = cycle.setup().replanned_from_rest(&planner, &state) {
+            let mut setup = cycle.newest_setup().clone();
+            setup.reference = reference;
+            setup.epoch += 1;
+            solver.install(setup.clone());
+            solver.forget();
+            cycle.stage(setup);
+            replanned = true;
+        }
+        let stalled = (1.0..1.8).contains(&t);
+        if !stalled && (i % 10 == 0 || stopped) {
+            solver.solve_from(&state, &mut plan);
+        }
+        let (cmd, info) = cycle.step(t, &q, Some(&plan)).unwrap();
+        let now_stopping = info.flags & flags::STOPPING != 0;
+        stops += usize::from(now_stopping && !stopping);
+        stopping = now_stopping;
+        q = cmd;
+        commands.push(cmd);
+    }
+    let (position, _) = pose_errors(&robot, &q, &goal);
+    println!(
+        "[miss] {stops} stop(s), re-planned {replanned}, final error {:.4} mm",
+        position * 1e3
+    );
+    assert!(replanned, "the goal was planned again from rest");
+    assert_eq!(stops, 1, "one stop, then the motion resumed");
+    assert!(position < 1e-3, "final error {position} m");
+    check_limits(robot.limits(), h, &q0, &commands).unwrap();
 }
