@@ -24,15 +24,17 @@
 //! plan is never lost in the snapshot, and no stale plan can splice a command stream it was not
 //! predicted from.
 //!
-//! `step()` never locks, waits or allocates: it reads one snapshot, runs the cycle half, writes
-//! the other snapshot.
+//! `step()` never waits or allocates: it reads one snapshot, runs the cycle half, writes the
+//! other snapshot. The only lock it touches is the hand-back slot below, with `try_lock` (it
+//! skips the slot when the solver thread holds it, and looks again next cycle).
 //!
 //! **A miss** (the followed plan's fine horizon runs out: the solver thread stalled or failed
 //! repeatedly) stops the arm through the envelope with limited jerk ([`flags::STOPPING`] |
-//! [`flags::FALLBACK`], status DEGRADED). The set-up is kept: once the arm is at rest, the solver
-//! thread solves from the actual rest state, `step()` adopts that plan a lead later, and the
-//! motion resumes towards the goal (the reference is time-indexed; the OCP catches up within the
-//! limits, as after a miss in synchronous mode).
+//! [`flags::FALLBACK`], status DEGRADED). The goal is kept: once the arm is at rest, the solver
+//! thread plans the goal again from the rest state ([`Setup::replanned_from_rest`]: the
+//! time-indexed reference has moved on while the arm stopped), solves from there, and hands the
+//! new set-up to `step()` through a slot that `step()` only `try_lock`s and swaps (nothing is
+//! dropped on its side). `step()` adopts that plan a lead later, and the motion resumes.
 //!
 //! Set-up calls (`set_goal`, `set_obstacles`, `set_height_band`) run on the caller's thread and
 //! do not wait for the solver thread: they build the new [`Setup`] (the goal is planned here, from
@@ -345,15 +347,17 @@ impl Background {
     }
 
     /// One robot cycle at `t`; `q_measured = None` skips the deviation check (an invalid
-    /// measurement). Never locks, waits or allocates.
+    /// measurement). Never waits or allocates (one `try_lock` when a re-planned set-up is
+    /// offered).
     ///
     /// # Errors
     /// As [`CycleController::step`] (a time before the last step); nothing changes.
     pub fn step(&mut self, t: f64, q_measured: Option<&Vector6<f64>>) -> Result<(Vector6<f64>, StepInfo, Miss), Error> {
         let q = q_measured.copied().unwrap_or_else(|| self.cycle.state().q);
+        // Refuse a bad call before anything changes.
+        self.cycle.check(t, &q)?;
         let faulted = self.shared.faulted.load(Ordering::Acquire);
         let (q, mut info) = if faulted {
-            self.cycle.check(t, &q)?;
             // No plan from a faulted thread is trusted: stop now.
             self.cycle.abandon();
             self.cycle.step(t, &q, None)?

@@ -5,7 +5,7 @@ use crate::background::{Background, Failure, Miss};
 use crate::status::{NmpcStatus, runtime_status};
 use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_kinematics::Robot;
-use nmpc_ocp::{Config, Controller, ExecutionMode, StepInfo, flags};
+use nmpc_ocp::{Config, Controller, ControllerMode, ExecutionMode, StepInfo, flags};
 use std::cell::Cell;
 use std::ffi::{CStr, c_char};
 use std::fmt::{self, Write};
@@ -165,7 +165,13 @@ impl NmpcController {
             robot,
             controller,
             mode,
+            nmpc,
         } = config;
+        if nmpc != ControllerMode::Decomposed {
+            return Err(nmpc_ocp::Error::Config(
+                "controller.nmpc = \"full\": the C ABI runs the decomposed controller".into(),
+            ));
+        }
         let lim = robot.limits();
         let q0 = Vector6::from_fn(|i, _| 0.0_f64.clamp(lim.position_min[i], lim.position_max[i]));
         let cycle = controller.cycle;

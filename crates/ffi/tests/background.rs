@@ -1,12 +1,16 @@
 //! Background mode in real time (one step every 4 ms of wall time, as a PLC calls it): how fast a
 //! new goal takes effect, what set-ups in quick succession do to the hand-over, and what a stalled
-//! solver thread does (a miss, a controlled stop, and the motion resumed to the same goal).
+//! solver thread does (a miss, a controlled stop, and the motion resumed to the same goal). Each
+//! `step()` is run under a counting allocator: none of them allocates on the calling thread, also
+//! in the cycles that stop the arm, take a re-planned set-up, or adopt a plan of a new set-up.
 //!
 //! The tests take turns (`REAL_TIME`): IPOPT solves hold one process-wide lock, so two real-time
 //! tests at once would delay each other's solver threads.
 #![allow(clippy::unwrap_used)] // helpers outside #[test] functions
 
 mod common;
+#[path = "../../ocp/tests/common/counting.rs"]
+mod counting;
 
 use common::*;
 use nmpc_decomp::NmpcStatus::*;
@@ -73,6 +77,7 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon() 
 #[test]
 fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal() {
     let _turn = real_time();
+    counting::assert_counter_works();
     let mut ctl = Ctl::new("mode = \"background\"\n").unwrap();
     let q0 = start_q();
     assert_eq!(ctl.reset(0.0, &q0), NMPC_OK, "{}", ctl.error());
@@ -89,7 +94,8 @@ fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal() {
             // SAFETY: the handle is live and used on this thread only.
             unsafe { &*ctl.0 }.stall_solver(0.4);
         }
-        let (s, cmd, info) = ctl.step(t, &q);
+        let ((s, cmd, info), allocations) = counting::counting(|| ctl.step(t, &q));
+        assert_eq!(allocations, 0, "step {i} allocated");
         assert!(s.wrote_command(), "cycle {i}: {s:?}");
         if info.flags & NMPC_FLAG_STOPPING != 0 {
             assert_eq!(s, NMPC_DEGRADED);
@@ -152,7 +158,8 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal() {
             156 => assert_eq!(ctl.obstacles(t, &[away, away]), NMPC_OK, "{}", ctl.error()),
             _ => {}
         }
-        let (s, cmd, info) = ctl.step(t, &q);
+        let ((s, cmd, info), allocations) = counting::counting(|| ctl.step(t, &q));
+        assert_eq!(allocations, 0, "step {i} allocated");
         assert!(s.wrote_command(), "cycle {i}: {s:?}");
         if info.flags & NMPC_FLAG_STOPPING != 0 {
             stopping += 1;

@@ -47,13 +47,12 @@
 //! The full list of keys, with units and defaults, is the field documentation of
 //! [`ControllerSettings`], [`OcpSettings`] and [`nmpc_planner::Settings`].
 //!
-//! `controller.nmpc` is the [`ControllerMode`]: `"decomposed"` (the paper's method) or `"full"`
-//! (the full 6-DOF baseline, whose `ocp.formulation` picks the paper's full system,
-//! `"differential"`, or the direct one). Only [`AnyController`](crate::AnyController) runs both,
-//! so only the `*_with_mode` readers accept `"full"` ([`Config::from_table_with_mode`], used by
-//! the simulator). [`Config`] itself, and with it the C ABI, builds the decomposed
-//! [`crate::Controller`]: its readers accept `nmpc = "decomposed"` and refuse `"full"` with an
-//! error, rather than run another controller than the file asks for.
+//! `controller.nmpc` is the [`ControllerMode`] ([`Config::nmpc`]): `"decomposed"` (the paper's
+//! method) or `"full"` (the full 6-DOF baseline, whose `ocp.formulation` picks the paper's full
+//! system, `"differential"`, or the direct one). [`AnyController`](crate::AnyController) runs
+//! both (the simulator, the benchmarks); the C ABI builds only the decomposed
+//! [`crate::Controller`] and refuses `"full"` with an error naming the key, rather than run
+//! another controller than the file asks for.
 
 use crate::error::{Error, Result};
 use crate::full::ControllerMode;
@@ -85,6 +84,8 @@ pub struct Config {
     pub controller: ControllerSettings,
     /// Execution mode of the C ABI.
     pub mode: ExecutionMode,
+    /// Which NMPC to build (`controller.nmpc`).
+    pub nmpc: ControllerMode,
 }
 
 impl Default for Config {
@@ -94,6 +95,7 @@ impl Default for Config {
             robot: Robot::staubli_tx2_90(),
             controller: ControllerSettings::default(),
             mode: ExecutionMode::default(),
+            nmpc: ControllerMode::default(),
         }
     }
 }
@@ -139,43 +141,14 @@ impl Config {
         })
     }
 
-    /// Builds a configuration from an already parsed table; relative file names resolve
-    /// against `dir`.
-    ///
-    /// # Errors
-    /// As [`Config::from_toml`], and [`Error::Config`] naming `controller.nmpc` when it asks for
-    /// the full controller, which [`Config`] does not build ([`Config::from_table_with_mode`]).
-    pub fn from_table(table: toml::Table, dir: &Path) -> Result<Self> {
-        let (config, mode) = Self::from_table_with_mode(table, dir)?;
-        match mode {
-            ControllerMode::Decomposed => Ok(config),
-            ControllerMode::Full => Err(Error::Config(
-                "controller.nmpc = \"full\": this reader builds the decomposed controller; the full \
-                 one runs through AnyController (the simulator, the benchmarks)"
-                    .into(),
-            )),
-        }
-    }
-
-    /// Parses configuration text with any `controller.nmpc`; relative file names resolve against
-    /// `dir`. Returns the configuration and the mode, for
-    /// [`AnyController::new`](crate::AnyController::new).
+    /// Builds a configuration from an already parsed table, e.g. the configuration part of a
+    /// simulator scenario; relative file names resolve against `dir`.
     ///
     /// # Errors
     /// As [`Config::from_toml`].
-    pub fn from_toml_with_mode(text: &str, dir: &Path) -> Result<(Self, ControllerMode)> {
-        let table: toml::Table = toml::from_str(text).map_err(|e| Error::Config(e.to_string()))?;
-        Self::from_table_with_mode(table, dir)
-    }
-
-    /// Builds a configuration from an already parsed table with any `controller.nmpc`, e.g. the
-    /// configuration part of a simulator scenario; relative file names resolve against `dir`.
-    /// Returns the configuration and the mode.
-    ///
-    /// # Errors
-    /// As [`Config::from_toml`].
-    pub fn from_table_with_mode(mut table: toml::Table, dir: &Path) -> Result<(Self, ControllerMode)> {
-        let mode = match table.get_mut("controller") {
+    pub fn from_table(mut table: toml::Table, dir: &Path) -> Result<Self> {
+        // `controller.nmpc` picks the controller; it is not one of the settings.
+        let nmpc = match table.get_mut("controller") {
             Some(toml::Value::Table(controller)) => match controller.remove("nmpc") {
                 None => ControllerMode::default(),
                 Some(value) => value
@@ -196,12 +169,12 @@ impl Config {
         controller.planner = file.planner;
         controller.validate()?;
         controller.planner.validate()?;
-        let config = Self {
+        Ok(Self {
             robot,
             controller,
             mode: file.mode,
-        };
-        Ok((config, mode))
+            nmpc,
+        })
     }
 }
 
@@ -275,29 +248,25 @@ mod tests {
     }
 
     #[test]
-    fn controller_mode_is_read_by_the_mode_readers_only() {
+    fn controller_mode_is_read() {
         let dir = Path::new(".");
-        let (config, mode) = Config::from_toml_with_mode("", dir).unwrap();
+        let config = Config::from_toml("", dir).unwrap();
         assert_eq!(
-            (mode, config.controller),
+            (config.nmpc, config.controller),
             (ControllerMode::Decomposed, ControllerSettings::default())
         );
         let text = "[controller]\nnmpc = \"full\"\ncycle = 0.002\n[ocp]\nformulation = \"direct\"";
-        let (config, mode) = Config::from_toml_with_mode(text, dir).unwrap();
-        assert_eq!(mode, ControllerMode::Full);
+        let config = Config::from_toml(text, dir).unwrap();
+        assert_eq!(config.nmpc, ControllerMode::Full);
         assert_eq!(
             config.controller.cycle, 0.002,
             "the other [controller] keys are still read"
         );
         assert_eq!(config.controller.ocp.formulation, Formulation::Direct);
-        let message = Config::from_toml(text, dir).unwrap_err().to_string();
-        assert!(
-            message.contains("controller.nmpc") && message.contains("AnyController"),
-            "{message}"
-        );
         let decomposed = Config::from_toml("[controller]\nnmpc = \"decomposed\"", dir).unwrap();
+        assert_eq!(decomposed.nmpc, ControllerMode::Decomposed);
         assert_eq!(decomposed.controller, ControllerSettings::default());
-        let message = Config::from_toml_with_mode("[controller]\nnmpc = 1", dir)
+        let message = Config::from_toml("[controller]\nnmpc = 1", dir)
             .unwrap_err()
             .to_string();
         assert!(message.contains("controller.nmpc"), "{message}");
@@ -337,7 +306,6 @@ mod tests {
             ("[robot]\nfile = \"/dev/zero\"", "longer than"),
             ("[ocp.weights]\nmu_p = -1.0", "ocp.weights.mu_p"),
             ("[controller]\nnmpc = \"partial\"", "controller.nmpc"),
-            ("[controller]\nnmpc = \"full\"", "controller.nmpc"),
         ];
         for (text, field) in cases {
             let message = Config::from_toml(text, Path::new(".")).unwrap_err().to_string();

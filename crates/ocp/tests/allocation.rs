@@ -7,54 +7,15 @@
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
 mod common;
+#[path = "common/counting.rs"]
+mod counting;
 
 use common::*;
 use nalgebra::Vector3;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-// SAFETY: forwards to the system allocator; the counter has no effect on the memory handed out.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: the caller's contract is passed on unchanged.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: as above.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: as above.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn steps_and_solves_make_no_rust_allocation_after_warm_up() {
-    // Self-check: the counter sees an allocation of this thread.
-    COUNTING.with(|f| f.set(true));
-    let probe = std::hint::black_box(vec![1u8; 64]);
-    COUNTING.with(|f| f.set(false));
-    assert!(ALLOCATIONS.load(Ordering::Relaxed) > 0 && probe.len() == 64);
-    ALLOCATIONS.store(0, Ordering::Relaxed);
+    counting::assert_counter_works();
 
     let (mut c, q0) = paper_controller(deterministic(), -0.405);
     let robot = c.robot().clone();
@@ -68,11 +29,7 @@ fn steps_and_solves_make_no_rust_allocation_after_warm_up() {
         let t = i as f64 * h;
         // Warm-up: the first solves size IPOPT's point and the adopted solution.
         let measure = t > 0.2;
-        COUNTING.with(|f| f.set(measure));
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        let (cmd, info) = c.step(t, &q).unwrap();
-        let during = ALLOCATIONS.load(Ordering::Relaxed) - before;
-        COUNTING.with(|f| f.set(false));
+        let ((cmd, info), during) = counting::counting(|| c.step(t, &q).unwrap());
         q = cmd;
         if measure {
             counted += 1;

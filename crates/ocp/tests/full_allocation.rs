@@ -7,62 +7,18 @@
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
 mod common;
+#[path = "common/counting.rs"]
+mod counting;
 
 use common::*;
 use nalgebra::Vector3;
 use nmpc_kinematics::Robot;
 use nmpc_ocp::{Formulation, FullController};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    // Per thread, so that the two tests may run in parallel.
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    if COUNTING.try_with(Cell::get).unwrap_or(false) {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-    }
-}
-
-fn counted() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-// SAFETY: forwards to the system allocator; the counter has no effect on the memory handed out.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: the caller's contract is passed on unchanged.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: as above.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: as above.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 /// The paper's motion with one sphere near the path (slack rows in the OCP), 2 s: warm-up for
 /// 0.2 s, then every step counted.
 fn run(formulation: Formulation) {
-    // Self-check: the counter sees an allocation of this thread.
-    COUNTING.with(|f| f.set(true));
-    let probe = std::hint::black_box(vec![1u8; 64]);
-    COUNTING.with(|f| f.set(false));
-    assert!(counted() > 0 && probe.len() == 64);
-    ALLOCATIONS.with(|n| n.set(0));
+    counting::assert_counter_works();
 
     let robot = Robot::staubli_tx2_90();
     let z = -0.405;
@@ -81,11 +37,7 @@ fn run(formulation: Formulation) {
         let t = i as f64 * h;
         // Warm-up: the first solves size IPOPT's point and the adopted solution.
         let measure = t > 0.2;
-        COUNTING.with(|f| f.set(measure));
-        let before = counted();
-        let (cmd, info) = c.step(t, &q).unwrap();
-        let during = counted() - before;
-        COUNTING.with(|f| f.set(false));
+        let ((cmd, info), during) = counting::counting(|| c.step(t, &q).unwrap());
         q = cmd;
         if measure {
             steps += 1;

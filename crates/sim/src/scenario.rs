@@ -390,11 +390,11 @@ impl Scenario {
                 ));
             }
         }
-        let (config, controller_mode) =
-            Config::from_table_with_mode(config_table, dir).map_err(|source| Error::Controller {
-                file: file_name.clone(),
-                source,
-            })?;
+        let config = Config::from_table(config_table, dir).map_err(|source| Error::Controller {
+            file: file_name.clone(),
+            source,
+        })?;
+        let controller_mode = config.nmpc;
 
         if file.name.is_empty()
             || !file
