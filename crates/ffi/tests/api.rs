@@ -289,27 +289,33 @@ fn ik_branches_reproduce_the_pose() {
 #[test]
 fn two_handles_on_two_threads() {
     // IPOPT + MUMPS is not reentrant: the solves of both handles are serialised process-wide,
-    // and each still tracks its own motion (the second one mirrored in y).
-    let run = |goal: [f64; 3]| {
-        std::thread::spawn(move || {
-            let mut ctl = Ctl::new(&config("synchronous")).unwrap();
-            let q0 = start_q();
-            assert_eq!(ctl.reset(0.0, &q0), NMPC_OK);
-            assert_eq!(ctl.goal(&tool_down(goal), T0, DURATION), NMPC_OK, "{}", ctl.error());
-            let mut q = q0;
-            let mut statuses = Vec::new();
-            for i in 0..875 {
-                let (s, cmd, _) = ctl.step(i as f64 * 0.004, &q);
-                statuses.push(s);
-                q = cmd;
-            }
-            (goal_error(&ctl, &q, goal), statuses)
-        })
-    };
-    let a = run(GOAL);
-    let b = run([0.600, -0.450, -0.405]);
-    for (error, statuses) in [a.join().unwrap(), b.join().unwrap()] {
-        assert!(error < 1e-3, "final error {error} m");
-        assert!(statuses.iter().all(|s| *s == NMPC_OK), "{statuses:?}");
+    // and each still tracks its own motion (the second one mirrored in y). In background mode
+    // the two solver threads take turns as well.
+    for mode in ["synchronous", "background"] {
+        let run = |goal: [f64; 3]| {
+            std::thread::spawn(move || {
+                let mut ctl = Ctl::new(&config(mode)).unwrap();
+                let q0 = start_q();
+                assert_eq!(ctl.reset(0.0, &q0), NMPC_OK);
+                assert_eq!(ctl.goal(&tool_down(goal), T0, DURATION), NMPC_OK, "{}", ctl.error());
+                let mut q = q0;
+                let mut statuses = Vec::new();
+                for i in 0..875 {
+                    if mode == "background" {
+                        ctl.wait_lead(PACE);
+                    }
+                    let (s, cmd, _) = ctl.step(i as f64 * 0.004, &q);
+                    statuses.push(s);
+                    q = cmd;
+                }
+                (goal_error(&ctl, &q, goal), statuses)
+            })
+        };
+        let a = run(GOAL);
+        let b = run([0.600, -0.450, -0.405]);
+        for (error, statuses) in [a.join().unwrap(), b.join().unwrap()] {
+            assert!(error < 1e-3, "{mode}: final error {error} m");
+            assert!(statuses.iter().all(|s| *s == NMPC_OK), "{mode}: {statuses:?}");
+        }
     }
 }

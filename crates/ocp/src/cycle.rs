@@ -19,10 +19,11 @@
 //! ([`flags::STOPPING`]); the set-up (the goal) is kept.
 
 use crate::envelope::LimitEnvelope;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::ipopt::SolveReport;
 use crate::nmpc::{
-    Controller, ControllerSettings, Solution, StepInfo, check_band, flags, replace_obstacles, step_info,
+    Controller, ControllerSettings, Solution, StepInfo, check_band, check_rest_state, check_step_input, cycle_envelope,
+    flags, replace_obstacles, step_info,
 };
 use crate::orientation::OrientationController;
 use crate::problem::Sphere;
@@ -302,13 +303,10 @@ impl CycleController {
     /// At rest at `q`, time 0.
     ///
     /// # Errors
-    /// [`Error::InvalidSettings`] for bad settings.
+    /// [`Error::InvalidSettings`](crate::Error::InvalidSettings) for bad settings.
     pub fn new(robot: Robot, settings: ControllerSettings, q: &Vector6<f64>) -> Result<Self> {
         settings.validate()?;
-        let envelope = LimitEnvelope::new(robot.limits(), settings.cycle).map_err(|e| Error::InvalidSettings {
-            field: "controller.cycle",
-            problem: e.to_string(),
-        })?;
+        let envelope = cycle_envelope(&robot, &settings)?;
         let mut c = Self {
             orientation: OrientationController::new(settings.orientation_gain)
                 .with_braking(split(&robot.limits().acceleration).1 * settings.orientation_braking),
@@ -384,17 +382,9 @@ impl CycleController {
     /// kept), follows no plan.
     ///
     /// # Errors
-    /// [`Error::NotFinite`]; [`Error::InvalidSettings`] (field `q`) outside the joint bounds.
+    /// [`Error::NotFinite`](crate::Error::NotFinite); [`Error::InvalidSettings`](crate::Error::InvalidSettings) (field `q`) outside the joint bounds.
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
-        if !t.is_finite() || !q.iter().all(|v| v.is_finite()) {
-            return Err(Error::NotFinite { what: "reset state" });
-        }
-        if !self.robot.limits().contains(q, 0.0) {
-            return Err(Error::InvalidSettings {
-                field: "q",
-                problem: format!("{q} is outside the joint bounds"),
-            });
-        }
+        check_rest_state(&self.robot, t, q)?;
         self.envelope.reset(q);
         if let Some(staged) = self.staged.take()
             && !self.staged_spent
@@ -467,16 +457,7 @@ impl CycleController {
     /// # Errors
     /// As [`step`](Self::step).
     pub fn check(&self, t: f64, q_measured: &Vector6<f64>) -> Result<()> {
-        if !t.is_finite() || !q_measured.iter().all(|v| v.is_finite()) {
-            return Err(Error::NotFinite { what: "step input" });
-        }
-        if t < self.last_time {
-            return Err(Error::InvalidSettings {
-                field: "t",
-                problem: format!("time {t} s is before the last step {} s", self.last_time),
-            });
-        }
-        Ok(())
+        check_step_input(t, q_measured, self.last_time)
     }
 
     /// Whether `plan` would be adopted once the command time reaches its start: it is new, was
@@ -495,7 +476,7 @@ impl CycleController {
     /// the command for `t + cycle`.
     ///
     /// # Errors
-    /// [`Error::NotFinite`] for NaN/inf in `t` or `q_measured`, or a `t` earlier than the last
+    /// [`Error::NotFinite`](crate::Error::NotFinite) for NaN/inf in `t` or `q_measured`, or a `t` earlier than the last
     /// step; the previous command is held (nothing changes).
     pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>, plan: Option<&Plan>) -> Result<(Vector6<f64>, StepInfo)> {
         self.check(t, q_measured)?;

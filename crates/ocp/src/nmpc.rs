@@ -11,7 +11,7 @@
 //! 2. the arm command `q_m` is read off the adopted solution, `q_κ + (t - τ_κ) u_κ` (exact for
 //!    the model `q̇_m = u`);
 //! 3. the wrist command integrates eq. (13) over the cycle, with `R_w^m` of that `q_m`;
-//! 4. both pass through the [`LimitEnvelope`](crate::envelope::LimitEnvelope), so no command ever breaks a position, velocity,
+//! 4. both pass through the [`LimitEnvelope`], so no command ever breaks a position, velocity,
 //!    acceleration or jerk limit in discrete differences at the robot cycle.
 //!
 //! **The initial state of each OCP is the command state, not the measurement.** An industrial
@@ -29,6 +29,7 @@
 //! fast as the limits allow, instead of making the OCP infeasible.
 
 use crate::cycle::{CommandState, CycleController, Plan, Setup};
+use crate::envelope::LimitEnvelope;
 use crate::error::{Error, Result};
 use crate::ipopt::{OptionValue, Point, SolveReport, SolveStatus, Solver};
 use crate::problem::{Problem, Sphere};
@@ -676,6 +677,52 @@ pub(crate) fn replace_obstacles(
 ///
 /// # Errors
 /// As [`Controller::set_height_band`].
+/// The limit envelope of `robot` at the robot cycle of `settings`.
+///
+/// # Errors
+/// [`Error::InvalidSettings`] (field `controller.cycle`) when the envelope refuses the cycle.
+pub(crate) fn cycle_envelope(robot: &Robot, settings: &ControllerSettings) -> Result<LimitEnvelope> {
+    LimitEnvelope::new(robot.limits(), settings.cycle).map_err(|e| Error::InvalidSettings {
+        field: "controller.cycle",
+        problem: e.to_string(),
+    })
+}
+
+/// Checks a rest state for a reset: finite, inside the joint bounds.
+///
+/// # Errors
+/// [`Error::NotFinite`]; [`Error::InvalidSettings`] (field `q`) outside the joint bounds.
+pub(crate) fn check_rest_state(robot: &Robot, t: f64, q: &Vector6<f64>) -> Result<()> {
+    if !t.is_finite() || !q.iter().all(|v| v.is_finite()) {
+        return Err(Error::NotFinite { what: "reset state" });
+    }
+    if !robot.limits().contains(q, 0.0) {
+        return Err(Error::InvalidSettings {
+            field: "q",
+            problem: format!("{q} is outside the joint bounds"),
+        });
+    }
+    Ok(())
+}
+
+/// Checks the inputs of a step at `t` after the step at `last_time`.
+///
+/// # Errors
+/// [`Error::NotFinite`] for NaN/inf; [`Error::InvalidSettings`] (field `t`) for a time before
+/// the last step.
+pub(crate) fn check_step_input(t: f64, q_measured: &Vector6<f64>, last_time: f64) -> Result<()> {
+    if !t.is_finite() || !q_measured.iter().all(|v| v.is_finite()) {
+        return Err(Error::NotFinite { what: "step input" });
+    }
+    if t < last_time {
+        return Err(Error::InvalidSettings {
+            field: "t",
+            problem: format!("time {t} s is before the last step {last_time} s"),
+        });
+    }
+    Ok(())
+}
+
 pub(crate) fn check_band(z_min: f64, z_max: f64, rows: bool) -> Result<()> {
     if z_min.is_nan() || z_max.is_nan() {
         return Err(Error::NotFinite { what: "height band" });

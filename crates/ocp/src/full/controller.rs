@@ -8,18 +8,19 @@
 //! envelope at the robot cycle, the failure handling and the [`StepInfo`] report.
 
 use super::problem::FullProblem;
+use crate::cycle::CommandState;
 use crate::envelope::LimitEnvelope;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::ipopt::{Point, SolveReport, SolveStatus, Solver};
 use crate::nmpc::{
-    ControllerSettings, Solution, StepInfo, check_band, deadline, failure_flag, flags, replace_obstacles,
-    solver_options, step_info,
+    Controller, ControllerSettings, Solution, StepInfo, check_band, check_rest_state, check_step_input, cycle_envelope,
+    deadline, failure_flag, flags, replace_obstacles, solver_options, step_info,
 };
 use crate::problem::Sphere;
 use crate::reference::{Reference, SampledTrajectory};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3, Vector6};
 use nmpc_kinematics::Robot;
-use nmpc_planner::{JointState, Planner};
+use nmpc_planner::Planner;
 
 /// Slack above which a sphere or band constraint counts as violated.
 const SLACK_ACTIVE: f64 = 1e-6;
@@ -51,16 +52,13 @@ impl FullController {
     /// paper's formulation (`Differential`) or the direct one.
     ///
     /// # Errors
-    /// [`Error::InvalidSettings`] for bad settings, [`Error::Solver`] when IPOPT refuses.
+    /// [`Error::InvalidSettings`](crate::Error::InvalidSettings) for bad settings, [`Error::Solver`](crate::Error::Solver) when IPOPT refuses.
     pub fn new(robot: Robot, settings: ControllerSettings, q: &Vector6<f64>) -> Result<Self> {
         settings.validate()?;
         let planner = Planner::new(robot.clone(), settings.planner)?;
         let problem = FullProblem::new(robot.clone(), settings.ocp)?;
         let solver = Solver::new(problem, &solver_options(&settings.ocp))?;
-        let envelope = LimitEnvelope::new(robot.limits(), settings.cycle).map_err(|e| Error::InvalidSettings {
-            field: "controller.cycle",
-            problem: e.to_string(),
-        })?;
+        let envelope = cycle_envelope(&robot, &settings)?;
         let k = settings.ocp.intervals + settings.ocp.tail_intervals;
         let mut c = Self {
             robot,
@@ -112,17 +110,9 @@ impl FullController {
     /// At rest at `q` at time `t`, as [`crate::Controller::reset`].
     ///
     /// # Errors
-    /// [`Error::NotFinite`]; [`Error::InvalidSettings`] (field `q`) outside the joint bounds.
+    /// [`Error::NotFinite`](crate::Error::NotFinite); [`Error::InvalidSettings`](crate::Error::InvalidSettings) (field `q`) outside the joint bounds.
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
-        if !t.is_finite() || !q.iter().all(|v| v.is_finite()) {
-            return Err(Error::NotFinite { what: "reset state" });
-        }
-        if !self.robot.limits().contains(q, 0.0) {
-            return Err(Error::InvalidSettings {
-                field: "q",
-                problem: format!("{q} is outside the joint bounds"),
-            });
-        }
+        check_rest_state(&self.robot, t, q)?;
         self.envelope.reset(q);
         self.reference = Reference::Hold(*q);
         self.solution = None;
@@ -136,16 +126,14 @@ impl FullController {
     /// Plans a motion to the tool pose `goal`, as [`crate::Controller::set_goal`].
     ///
     /// # Errors
-    /// [`Error::Planner`]; the current reference is kept.
+    /// [`Error::Planner`](crate::Error::Planner); the current reference is kept.
     pub fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> Result<()> {
-        let start = JointState {
-            position: self.envelope.position(),
-            velocity: self.envelope.velocity(),
-            acceleration: self.envelope.acceleration(),
-            jerk: Vector6::zeros(),
+        let start = CommandState {
+            v: self.envelope.velocity(),
+            a: self.envelope.acceleration(),
+            ..CommandState::rest(self.last_time, &self.envelope.position())
         };
-        let plan = self.planner.plan(&start, goal, t_start, duration)?;
-        self.reference = Reference::Plan(Box::new(plan));
+        self.reference = Controller::plan_goal(&self.planner, &start, goal, t_start, duration)?;
         Ok(())
     }
 
@@ -157,7 +145,7 @@ impl FullController {
     /// Replaces the obstacle set, as [`crate::Controller::set_obstacles`].
     ///
     /// # Errors
-    /// [`Error::TooManyObstacles`], [`Error::NotFinite`], [`Error::InvalidObstacle`].
+    /// [`Error::TooManyObstacles`](crate::Error::TooManyObstacles), [`Error::NotFinite`](crate::Error::NotFinite), [`Error::InvalidObstacle`](crate::Error::InvalidObstacle).
     pub fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<()> {
         replace_obstacles(&mut self.obstacles, self.settings.ocp.max_spheres, t, spheres)
     }
@@ -177,15 +165,7 @@ impl FullController {
     /// # Errors
     /// As [`crate::Controller::step`].
     pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<(Vector6<f64>, StepInfo)> {
-        if !t.is_finite() || !q_measured.iter().all(|v| v.is_finite()) {
-            return Err(Error::NotFinite { what: "step input" });
-        }
-        if t < self.last_time {
-            return Err(Error::InvalidSettings {
-                field: "t",
-                problem: format!("time {t} s is before the last step {} s", self.last_time),
-            });
-        }
+        check_step_input(t, q_measured, self.last_time)?;
         self.last_time = t;
         let mut flags = 0;
         if (q_measured - self.envelope.position()).amax() > self.settings.deviation_tolerance {
