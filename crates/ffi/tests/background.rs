@@ -41,20 +41,35 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon() 
     let mut ctl = Ctl::new("mode = \"background\"\n").unwrap();
     let q0 = start_q();
     let mut delays = Vec::new();
+    // What the cycles after each goal reported, for the failure message.
+    let mut traces = Vec::new();
     for run in 0..5 {
         let t_reset = run as f64 * 10.0;
         assert_eq!(ctl.reset(t_reset, &q0), NMPC_OK, "{}", ctl.error());
         let start = Instant::now();
-        // Hold still for 0.3 s (solves keep coming), then set a goal that starts at once, and
-        // find the first command that moves.
+        // Hold still for 0.3 s (solves keep coming), then set a goal that starts at once (the
+        // paper's 1.5 s motion), and find the first command that moves. A shortest-duration goal
+        // runs at a limit and takes its first solve 13-15 iterations, close to the 30 ms deadline
+        // on this machine (docs/c-api.md); this test is about the hand-over.
         for i in 0..200 {
             pace(start, i);
             let t = t_reset + i as f64 * H;
             if i == 75 {
-                assert_eq!(ctl.goal(&tool_down(GOAL), t, 0.0), NMPC_OK, "{}", ctl.error());
+                assert_eq!(ctl.goal(&tool_down(GOAL), t, DURATION), NMPC_OK, "{}", ctl.error());
             }
-            let (s, cmd, _) = ctl.step(t, &q0);
+            let (s, cmd, info) = ctl.step(t, &q0);
             assert!(s.wrote_command(), "run {run}, cycle {i}: {s:?} {}", ctl.error());
+            if i >= 75 && (info.solved != 0 || info.flags != 0) {
+                traces.push(format!(
+                    "run {run} +{} ms: solved {} flags {:#x} status {} {} it {:.1} ms",
+                    (i - 75) * 4,
+                    info.solved,
+                    info.flags,
+                    info.solver_status,
+                    info.iterations,
+                    info.solve_seconds * 1e3
+                ));
+            }
             if cmd.iter().zip(&q0).any(|(a, b)| (a - b).abs() > 1e-9) {
                 assert!(i >= 75, "moved before the goal");
                 // The command for t + H is the first to move.
@@ -71,7 +86,11 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon() 
     let worst = delays.iter().copied().fold(0.0, f64::max);
     // One solve at the deadline (30 ms) + one control horizon (40 ms); the design gives the
     // solver's lead (36 ms) plus the solve of the new goal (a few ms).
-    assert!(worst <= 0.070 + 1e-9, "a goal took {worst} s to take effect");
+    assert!(
+        worst <= 0.070 + 1e-9,
+        "a goal took {worst} s to take effect:\n{}",
+        traces.join("\n")
+    );
 }
 
 #[test]
