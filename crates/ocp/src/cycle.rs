@@ -19,6 +19,8 @@
 //! ([`flags::STOPPING`]); the set-up (the goal) is kept.
 
 use crate::envelope::LimitEnvelope;
+#[cfg(doc)]
+use crate::error::Error;
 use crate::error::Result;
 use crate::ipopt::SolveReport;
 use crate::nmpc::{
@@ -303,7 +305,7 @@ impl CycleController {
     /// At rest at `q`, time 0.
     ///
     /// # Errors
-    /// [`Error::InvalidSettings`](crate::Error::InvalidSettings) for bad settings.
+    /// [`Error::InvalidSettings`] for bad settings.
     pub fn new(robot: Robot, settings: ControllerSettings, q: &Vector6<f64>) -> Result<Self> {
         settings.validate()?;
         let envelope = cycle_envelope(&robot, &settings)?;
@@ -382,7 +384,7 @@ impl CycleController {
     /// kept), follows no plan.
     ///
     /// # Errors
-    /// [`Error::NotFinite`](crate::Error::NotFinite); [`Error::InvalidSettings`](crate::Error::InvalidSettings) (field `q`) outside the joint bounds.
+    /// [`Error::NotFinite`]; [`Error::InvalidSettings`] (field `q`) outside the joint bounds.
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
         check_rest_state(&self.robot, t, q)?;
         self.envelope.reset(q);
@@ -476,7 +478,7 @@ impl CycleController {
     /// the command for `t + cycle`.
     ///
     /// # Errors
-    /// [`Error::NotFinite`](crate::Error::NotFinite) for NaN/inf in `t` or `q_measured`, or a `t` earlier than the last
+    /// [`Error::NotFinite`] for NaN/inf in `t` or `q_measured`, or a `t` earlier than the last
     /// step; the previous command is held (nothing changes).
     pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>, plan: Option<&Plan>) -> Result<(Vector6<f64>, StepInfo)> {
         self.check(t, q_measured)?;

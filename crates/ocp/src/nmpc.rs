@@ -95,8 +95,10 @@ pub struct ControllerSettings {
     /// `ω / K`, and near a wrist singularity `J_rotᵀ` cannot correct it at all.
     pub orientation_feedforward: bool,
     /// Braking acceleration of eq. (13)'s rate cap, as a fraction of each wrist joint's
-    /// acceleration limit ([`OrientationController::with_braking`](crate::orientation::OrientationController::with_braking)); 0 gives the paper's plain
-    /// law. Default 0.5, leaving the other half for the jerk-limited ramps and the feed-forward.
+    /// acceleration limit
+    /// ([`OrientationController::with_braking`](crate::orientation::OrientationController::with_braking));
+    /// 0 gives the paper's plain law. Default 0.5, leaving the other half for the jerk-limited
+    /// ramps and the feed-forward.
     pub orientation_braking: f64,
 }
 

@@ -10,6 +10,8 @@
 use super::problem::FullProblem;
 use crate::cycle::CommandState;
 use crate::envelope::LimitEnvelope;
+#[cfg(doc)]
+use crate::error::Error;
 use crate::error::Result;
 use crate::ipopt::{Point, SolveReport, SolveStatus, Solver};
 use crate::nmpc::{
@@ -52,7 +54,7 @@ impl FullController {
     /// paper's formulation (`Differential`) or the direct one.
     ///
     /// # Errors
-    /// [`Error::InvalidSettings`](crate::Error::InvalidSettings) for bad settings, [`Error::Solver`](crate::Error::Solver) when IPOPT refuses.
+    /// [`Error::InvalidSettings`] for bad settings, [`Error::Solver`] when IPOPT refuses.
     pub fn new(robot: Robot, settings: ControllerSettings, q: &Vector6<f64>) -> Result<Self> {
         settings.validate()?;
         let planner = Planner::new(robot.clone(), settings.planner)?;
@@ -110,7 +112,7 @@ impl FullController {
     /// At rest at `q` at time `t`, as [`crate::Controller::reset`].
     ///
     /// # Errors
-    /// [`Error::NotFinite`](crate::Error::NotFinite); [`Error::InvalidSettings`](crate::Error::InvalidSettings) (field `q`) outside the joint bounds.
+    /// [`Error::NotFinite`]; [`Error::InvalidSettings`] (field `q`) outside the joint bounds.
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
         check_rest_state(&self.robot, t, q)?;
         self.envelope.reset(q);
@@ -126,7 +128,7 @@ impl FullController {
     /// Plans a motion to the tool pose `goal`, as [`crate::Controller::set_goal`].
     ///
     /// # Errors
-    /// [`Error::Planner`](crate::Error::Planner); the current reference is kept.
+    /// [`Error::Planner`]; the current reference is kept.
     pub fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> Result<()> {
         let start = CommandState {
             v: self.envelope.velocity(),
@@ -145,7 +147,7 @@ impl FullController {
     /// Replaces the obstacle set, as [`crate::Controller::set_obstacles`].
     ///
     /// # Errors
-    /// [`Error::TooManyObstacles`](crate::Error::TooManyObstacles), [`Error::NotFinite`](crate::Error::NotFinite), [`Error::InvalidObstacle`](crate::Error::InvalidObstacle).
+    /// [`Error::TooManyObstacles`], [`Error::NotFinite`], [`Error::InvalidObstacle`].
     pub fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<()> {
         replace_obstacles(&mut self.obstacles, self.settings.ocp.max_spheres, t, spheres)
     }
