@@ -98,6 +98,50 @@ fn range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     (lo - pad)..(hi + pad)
 }
 
+/// The frame of a chart: caption font size, margin, and the sizes of the x and y label areas,
+/// pixels.
+struct Frame(u32, u32, u32, u32);
+
+/// A time series filling its figure.
+const TIME: Frame = Frame(20, 12, 36, 64);
+/// An xy-plane figure.
+const PLANE: Frame = Frame(20, 12, 40, 64);
+/// One panel of a multi-panel figure.
+const PANEL: Frame = Frame(16, 10, 32, 64);
+/// One histogram panel.
+const HISTOGRAM: Frame = Frame(16, 8, 30, 50);
+
+/// A chart on `area` with `caption` over `x` × `y`, in `frame`.
+fn framed<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: impl AsRef<str>,
+    Frame(font, margin, x_area, y_area): Frame,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> std::result::Result<XyChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    ChartBuilder::on(area)
+        .caption(caption.as_ref(), ("sans-serif", font))
+        .margin(margin)
+        .x_label_area_size(x_area)
+        .y_label_area_size(y_area)
+        .build_cartesian_2d(x, y)
+}
+
+/// The legend's sample of a line, `length` pixels long.
+fn line_sample(color: RGBColor, width: u32, length: i32) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + length, y)], color.stroke_width(width))
+}
+
+/// The legend at `position`, on a translucent white box.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(chart: &mut XyChart<'a, DB>, position: SeriesLabelPosition) -> Drawn<DB> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+}
+
 /// Figure 3 b, c: tool position error (mm) and orientation error of `e`.
 ///
 /// # Errors
@@ -126,15 +170,13 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, e: &Evaluation
             .collect()
     };
     let y = range((0..4).flat_map(|k| position(k).into_iter().map(|p| p.1)));
-    let mut chart = ChartBuilder::on(&top)
-        .caption(
-            format!("{}: tool position error p_des − p (Fig. 3b)", e.scenario.title),
-            ("sans-serif", 20),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_end, y)?;
+    let mut chart = framed(
+        &top,
+        format!("{}: tool position error p_des − p (Fig. 3b)", e.scenario.title),
+        TIME,
+        0.0..t_end,
+        y,
+    )?;
     chart.configure_mesh().x_desc("t (s)").y_desc("mm").draw()?;
     for (k, (name, c)) in [("x", XYZ[0]), ("y", XYZ[1]), ("z", XYZ[2]), ("norm", BLACK)]
         .into_iter()
@@ -143,22 +185,13 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, e: &Evaluation
         chart
             .draw_series(LineSeries::new(position(k), c.stroke_width(2)))?
             .label(name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            .legend(line_sample(c, 2, 20));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
 
     let orientation = |k: usize| -> Vec<(f64, f64)> { rows.iter().map(|r| (r.t, r.orientation_error[k])).collect() };
     let y = range((0..3).flat_map(|k| orientation(k).into_iter().map(|p| p.1)));
-    let mut chart = ChartBuilder::on(&bottom)
-        .caption("orientation error e, eq. (11) (Fig. 3c)", ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_end, y)?;
+    let mut chart = framed(&bottom, "orientation error e, eq. (11) (Fig. 3c)", TIME, 0.0..t_end, y)?;
     chart
         .configure_mesh()
         .x_desc("t (s)")
@@ -170,13 +203,9 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, e: &Evaluation
         chart
             .draw_series(LineSeries::new(orientation(k), c.stroke_width(2)))?
             .label(name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            .legend(line_sample(c, 2, 20));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
     Ok(())
 }
 
@@ -204,30 +233,20 @@ fn draw_positions<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, e: &Evaluat
             .flatten()
             .map(|p| p.1),
     );
-    let mut chart = ChartBuilder::on(&left)
-        .caption(format!("{}: tool x, y", e.scenario.title), ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_end, y)?;
+    let mut chart = framed(&left, format!("{}: tool x, y", e.scenario.title), TIME, 0.0..t_end, y)?;
     chart.configure_mesh().x_desc("t (s)").y_desc("mm").draw()?;
     for (k, name) in ["x", "y"].into_iter().enumerate() {
         let c = XYZ[k];
         chart
             .draw_series(LineSeries::new(series(k, false), c.stroke_width(2)))?
             .label(format!("p{name}"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            .legend(line_sample(c, 2, 20));
         chart
             .draw_series(DashedLineSeries::new(series(k, true), 8, 5, c.stroke_width(1)))?
             .label(format!("p{name},des"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], c.stroke_width(1)));
+            .legend(line_sample(c, 1, 8));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
 
     let (band_lo, band_hi) = e.scenario.height_band;
     let wrist: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.wrist.z * 1e3)).collect();
@@ -239,38 +258,27 @@ fn draw_positions<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, e: &Evaluat
         .map(|v| v * 1e3)
         .collect();
     let y = range(values.iter().flatten().map(|p| p.1).chain(band.iter().copied()));
-    let mut chart = ChartBuilder::on(&right)
-        .caption("tool z and wrist z", ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_end, y)?;
+    let mut chart = framed(&right, "tool z and wrist z", TIME, 0.0..t_end, y)?;
     chart.configure_mesh().x_desc("t (s)").y_desc("mm").draw()?;
     let c = XYZ[2];
     chart
         .draw_series(LineSeries::new(series(2, false), c.stroke_width(2)))?
         .label("pz (tool)")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        .legend(line_sample(c, 2, 20));
     chart.draw_series(DashedLineSeries::new(series(2, true), 8, 5, c.stroke_width(1)))?;
     let g = GREEN_OBSTACLE;
     chart
         .draw_series(LineSeries::new(wrist, g.stroke_width(2)))?
         .label("pz (wrist)")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], g.stroke_width(2)));
+        .legend(line_sample(g, 2, 20));
     chart.draw_series(DashedLineSeries::new(wrist_ref, 8, 5, g.stroke_width(1)))?;
     for (i, b) in band.into_iter().enumerate() {
         let line = chart.draw_series(LineSeries::new([(0.0, b), (t_end, b)], BLACK.stroke_width(1)))?;
         if i == 0 {
-            line.label("band (10g)")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+            line.label("band (10g)").legend(line_sample(BLACK, 1, 20));
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     Ok(())
 }
 
@@ -356,12 +364,7 @@ fn draw_paths_xy<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, evaluations:
     root.fill(&WHITE)?;
     let all: Vec<&Evaluation> = evaluations.iter().collect();
     let (x, y) = xy_range(&all);
-    let mut chart = ChartBuilder::on(root)
-        .caption("tool paths in the xy-plane (spheres at t = 0)", ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x, y)?;
+    let mut chart = framed(root, "tool paths in the xy-plane (spheres at t = 0)", PLANE, x, y)?;
     chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").draw()?;
     let with_obstacles = evaluations.iter().find(|e| !e.scenario.obstacles.is_empty());
     if let Some(e) = with_obstacles {
@@ -377,7 +380,7 @@ fn draw_paths_xy<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, evaluations:
         chart
             .draw_series(DashedLineSeries::new(reference, 8, 5, BLACK.stroke_width(2)))?
             .label("reference (tool)")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], BLACK.stroke_width(2)));
+            .legend(line_sample(BLACK, 2, 8));
     }
     for (i, e) in evaluations.iter().enumerate() {
         let c = color(i);
@@ -385,15 +388,10 @@ fn draw_paths_xy<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, evaluations:
         chart
             .draw_series(LineSeries::new(path, c.stroke_width(2)))?
             .label(e.scenario.name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            .legend(line_sample(c, 2, 20));
     }
     draw_markers(&mut chart, evaluations.first())?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     Ok(())
 }
 
@@ -423,12 +421,7 @@ pub fn scenario_xy(dir: &Path, e: &Evaluation) -> Result<Vec<PathBuf>> {
 fn draw_scenario_xy<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, e: &Evaluation) -> Drawn<DB> {
     root.fill(&WHITE)?;
     let (x, y) = xy_range(&[e]);
-    let mut chart = ChartBuilder::on(root)
-        .caption(format!("{}: xy-plane", e.scenario.title), ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x, y)?;
+    let mut chart = framed(root, format!("{}: xy-plane", e.scenario.title), PLANE, x, y)?;
     chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").draw()?;
     let moving = e.scenario.obstacles.iter().any(|o| o.velocity.norm() > 0.0);
     if moving {
@@ -447,25 +440,20 @@ fn draw_scenario_xy<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, e: &Evalu
     chart
         .draw_series(DashedLineSeries::new(reference, 8, 5, BLACK.stroke_width(2)))?
         .label("reference (tool)")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], BLACK.stroke_width(2)));
+        .legend(line_sample(BLACK, 2, 8));
     let wrist: Vec<(f64, f64)> = rows.iter().map(|r| (r.wrist.x, r.wrist.y)).collect();
     let c = XYZ[1];
     chart
         .draw_series(LineSeries::new(wrist, c.stroke_width(1)))?
         .label("wrist point")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(1)));
+        .legend(line_sample(c, 1, 20));
     let tool: Vec<(f64, f64)> = rows.iter().map(|r| (r.tool.x, r.tool.y)).collect();
     chart
         .draw_series(LineSeries::new(tool, RED.stroke_width(2)))?
         .label("tool")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+        .legend(line_sample(RED, 2, 20));
     draw_markers(&mut chart, Some(e))?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     Ok(())
 }
 
@@ -501,12 +489,7 @@ fn draw_solve_times<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, evaluatio
             counts[((t / width) as usize).min(bins - 1)] += 1;
         }
         let top = f64::from(counts.iter().copied().max().unwrap_or(1).max(1)) * 1.15;
-        let mut chart = ChartBuilder::on(area)
-            .caption(&e.scenario.name, ("sans-serif", 16))
-            .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..max, 0.0..top)?;
+        let mut chart = framed(area, &e.scenario.name, HISTOGRAM, 0.0..max, 0.0..top)?;
         chart
             .configure_mesh()
             .x_desc("solve time (ms)")
@@ -559,12 +542,7 @@ fn draw_comparison<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, comparison
         ];
         for ((title, unit, series), area) in metrics.into_iter().zip(row) {
             let y = range(c.runs.iter().flat_map(|r| series(&r.1)).map(|p| p.1).chain([0.0]));
-            let mut chart = ChartBuilder::on(area)
-                .caption(format!("{}: {title}", c.name()), ("sans-serif", 16))
-                .margin(10)
-                .x_label_area_size(32)
-                .y_label_area_size(64)
-                .build_cartesian_2d(0.0..t_end, y)?;
+            let mut chart = framed(area, format!("{}: {title}", c.name()), PANEL, 0.0..t_end, y)?;
             chart
                 .configure_mesh()
                 .x_desc("t (s)")
@@ -582,13 +560,9 @@ fn draw_comparison<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, comparison
                 chart
                     .draw_series(LineSeries::new(series(e), color.stroke_width(2)))?
                     .label(k.label())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                    .legend(line_sample(color, 2, 20));
             }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
+            draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
         }
     }
     Ok(())
