@@ -62,6 +62,12 @@ def f1(x):
     return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.1f}"
 
 
+def span(rows, i, digits, unit=""):
+    """The range of column ``i`` of ``rows``, "lo–hi" with ``digits`` decimals, each with ``unit``."""
+    values = [r[i] for r in rows]
+    return f"{min(values):.{digits}f}{unit}–{max(values):.{digits}f}{unit}"
+
+
 def met(ok):
     return "**met**" if ok else "**not met**"
 
@@ -167,8 +173,8 @@ def targets_section(ratios):
         lo_p = min(fp, key=lambda r: r[3])
         ok = all(r[2] >= 5 and r[3] >= 5 for r in fp)
         out.append(
-            f"| full (paper) / decomposed ≥ 5 | median ratio {min(r[2] for r in fp):.1f}–{max(r[2] for r in fp):.1f} "
-            f"(lowest: {lo_m[0]}, k = {lo_m[1]}), p99 ratio {min(r[3] for r in fp):.1f}–{max(r[3] for r in fp):.1f} "
+            f"| full (paper) / decomposed ≥ 5 | median ratio {span(fp, 2, 1)} "
+            f"(lowest: {lo_m[0]}, k = {lo_m[1]}), p99 ratio {span(fp, 3, 1)} "
             f"(lowest: {lo_p[0]}, k = {lo_p[1]}), over {len(fp)} case × k rows | {met(ok)} |"
         )
     pd = ratios["peer_dec"]
@@ -178,7 +184,7 @@ def targets_section(ratios):
         ok = all(r[3] >= 5 and r[4] >= 5 for r in pd)
         out.append(
             f"| decomposed ≥ 5× faster than the CasADi peer (median and p99) | CasADi / ours: median "
-            f"{min(r[3] for r in pd):.2f}×–{max(r[3] for r in pd):.2f}×, p99 {min(r[4] for r in pd):.2f}×–{max(r[4] for r in pd):.2f}× "
+            f"{span(pd, 3, 2, '×')}, p99 {span(pd, 4, 2, '×')} "
             f"over {len(pd)} runs (both formulations, k = 10, 20); lowest median {worst_m[3]:.2f}× ({worst_m[0]}, "
             f"{worst_m[1]}, k = {worst_m[2]}), lowest p99 {worst_p[4]:.2f}× ({worst_p[0]}, {worst_p[1]}, k = {worst_p[2]}): "
             f"short of 5× by a factor {5 / min(worst_m[3], worst_p[4]):.1f} at worst | {met(ok)} |"
