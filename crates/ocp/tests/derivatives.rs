@@ -5,7 +5,9 @@
 
 mod common;
 
-use common::derivatives::{check_against_central_differences, ipopt_checker_finds_no_error, random_x};
+use common::derivatives::{
+    check_against_central_differences, ipopt_checker_finds_no_error, random_spheres, random_v3, random_x,
+};
 use nalgebra::Vector3;
 use nmpc_kinematics::Robot;
 use nmpc_ocp::{Formulation, OcpSettings, Problem, Sphere};
@@ -23,22 +25,9 @@ fn problem(formulation: Formulation, rng: &mut StdRng) -> Problem {
         ..OcpSettings::default()
     };
     let mut p = Problem::new(Robot::staubli_tx2_90(), settings).unwrap();
-    let v3 = |rng: &mut StdRng, a: f64| Vector3::from_fn(|_, _| rng.random_range(-a..a));
+    let v3 = random_v3;
     let reference: Vec<_> = (0..5).map(|_| v3(rng, 0.6)).collect();
-    let spheres = [
-        Sphere {
-            center: v3(rng, 0.5),
-            velocity: v3(rng, 0.1),
-            radius: 0.05,
-            time: 0.3,
-        },
-        Sphere {
-            center: v3(rng, 0.5),
-            velocity: Vector3::zeros(),
-            radius: 0.1,
-            time: 0.0,
-        },
-    ];
+    let spheres = random_spheres(rng);
     p.set_instance(
         0.5,
         &v3(rng, 1.0),

@@ -6,7 +6,9 @@
 
 mod common;
 
-use common::derivatives::{check_against_central_differences, ipopt_checker_finds_no_error, random_x};
+use common::derivatives::{
+    check_against_central_differences, ipopt_checker_finds_no_error, random_spheres, random_v3, random_x,
+};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use nmpc_kinematics::Robot;
 use nmpc_ocp::full::FullProblem as Problem;
@@ -25,27 +27,14 @@ fn problem(formulation: Formulation, rng: &mut StdRng) -> Problem {
         ..OcpSettings::default()
     };
     let mut p = Problem::new(Robot::staubli_tx2_90(), settings).unwrap();
-    let v3 = |rng: &mut StdRng, a: f64| Vector3::from_fn(|_, _| rng.random_range(-a..a));
+    let v3 = random_v3;
     let v6 = |rng: &mut StdRng, a: f64| Vector6::from_fn(|_, _| rng.random_range(-a..a));
     let pose = |rng: &mut StdRng| {
         let r = UnitQuaternion::from_scaled_axis(v3(rng, 3.0));
         (v3(rng, 0.6), r)
     };
     let reference: Vec<_> = (0..5).map(|_| pose(rng)).collect();
-    let spheres = [
-        Sphere {
-            center: v3(rng, 0.5),
-            velocity: v3(rng, 0.1),
-            radius: 0.05,
-            time: 0.3,
-        },
-        Sphere {
-            center: v3(rng, 0.5),
-            velocity: Vector3::zeros(),
-            radius: 0.1,
-            time: 0.0,
-        },
-    ];
+    let spheres = random_spheres(rng);
     p.set_instance(
         0.5,
         &v6(rng, 1.0),

@@ -2,11 +2,36 @@
 //! `tests/full_derivatives.rs` (full OCP): every derivative handed to IPOPT against central finite
 //! differences, and IPOPT's own second-order derivative checker.
 
+use nalgebra::Vector3;
+use nmpc_ocp::Sphere;
 use nmpc_ocp::ipopt::{Nlp, OptionValue, Solver};
 use rand::{Rng, rngs::StdRng};
 
 /// Step of the central differences.
 pub const H: f64 = 1e-6;
+
+/// A vector with components uniform in `(-a, a)`.
+pub fn random_v3(rng: &mut StdRng, a: f64) -> Vector3<f64> {
+    Vector3::from_fn(|_, _| rng.random_range(-a..a))
+}
+
+/// Two spheres of an OCP instance: one moving (centre valid at 0.3 s), one fixed.
+pub fn random_spheres(rng: &mut StdRng) -> [Sphere; 2] {
+    [
+        Sphere {
+            center: random_v3(rng, 0.5),
+            velocity: random_v3(rng, 0.1),
+            radius: 0.05,
+            time: 0.3,
+        },
+        Sphere {
+            center: random_v3(rng, 0.5),
+            velocity: Vector3::zeros(),
+            radius: 0.1,
+            time: 0.0,
+        },
+    ]
+}
 
 /// A random point: every variable in ±1.5 (the functions are smooth everywhere, so any point will
 /// do).
