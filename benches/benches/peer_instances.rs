@@ -145,29 +145,6 @@ fn settings_json(s: &OcpSettings) -> String {
     )
 }
 
-/// `Controller::cold_guess` (private there): the reference shifted to start at `q0`, inputs from
-/// its differences, zero duals.
-fn cold_guess(problem: &Problem, reference: &Reference, t: f64, q0: &Vector3<f64>, point: &mut Point) {
-    let k = problem.intervals();
-    let lim = problem.robot().limits();
-    let (r0, _) = split(&reference.position(t));
-    let tau = problem.stage_times();
-    point.z_l.fill(0.0);
-    point.z_u.fill(0.0);
-    point.lambda.fill(0.0);
-    let q_at = |kappa: usize| {
-        let (r, _) = split(&reference.position(t + tau[kappa]));
-        Vector3::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]))
-    };
-    for kappa in 1..=k {
-        let (a, b) = (q_at(kappa - 1), q_at(kappa));
-        let h = tau[kappa] - tau[kappa - 1];
-        let u = Vector3::from_fn(|i, _| ((b[i] - a[i]) / h).clamp(-lim.velocity[i], lim.velocity[i]));
-        problem.write_guess(&mut point.x, kappa - 1, &a, Some(&u));
-    }
-    problem.write_guess(&mut point.x, k, &q_at(k), None);
-}
-
 /// Solve-time statistics in ms: mean, σ, median, p99 (nearest rank), max.
 fn stats(seconds: &[f64]) -> (f64, f64, f64, f64, f64) {
     let n = seconds.len().max(1) as f64;
@@ -446,7 +423,7 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
                 }
                 None => {
                     let mut point = std::mem::replace(solver.point_mut(), Point::empty());
-                    cold_guess(solver.nlp(), c.reference(), t, &q0, &mut point);
+                    solver.nlp().cold_guess(c.reference(), t, &q0, &mut point);
                     *solver.point_mut() = point;
                     false
                 }
@@ -550,31 +527,6 @@ fn write_file(
     }
 }
 
-/// `FullController::cold_guess` (private there): the reference shifted to start at `q0`, inputs
-/// from its differences, zero duals.
-fn cold_guess_full(problem: &FullProblem, reference: &Reference, t: f64, q0: &Vector6<f64>, point: &mut Point) {
-    let k = problem.intervals();
-    let lim = problem.robot().limits();
-    let r0 = reference.position(t);
-    let tau = problem.stage_times();
-    point.z_l.fill(0.0);
-    point.z_u.fill(0.0);
-    point.lambda.fill(0.0);
-    let q_at = |kappa: usize| {
-        let r = reference.position(t + tau[kappa]);
-        Vector6::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]))
-    };
-    for kappa in 0..=k {
-        let q = q_at(kappa);
-        let u = (kappa < k).then(|| {
-            let next = q_at(kappa + 1);
-            let h = tau[kappa + 1] - tau[kappa];
-            Vector6::from_fn(|i, _| ((next[i] - q[i]) / h).clamp(-lim.velocity[i], lim.velocity[i]))
-        });
-        problem.write_guess(&mut point.x, kappa, &q, u.as_ref());
-    }
-}
-
 /// [`run`] for the full OCP: the [`nmpc_ocp::FullController`] in closed loop, a shadow
 /// [`FullProblem`] set up as `FullController::solve` does it.
 fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, repeat: usize) -> Summary {
@@ -640,7 +592,7 @@ fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Pat
                     true
                 }
                 None => {
-                    cold_guess_full(solver.nlp(), c.reference(), t, &q0, &mut point);
+                    solver.nlp().cold_guess(c.reference(), t, &q0, &mut point);
                     false
                 }
             };

@@ -583,32 +583,8 @@ impl SolveCore {
 
     /// The initial guess from the reference, shifted to start at the current command.
     fn cold_guess(&mut self, reference: &Reference, t: f64, q0: &Vector3<f64>) {
-        let k = self.solver.nlp().intervals();
-        let (r0, _) = split(&reference.position(t));
-        let lim = self.robot.limits();
-        let mut q = [Vector3::zeros(); 2];
         let mut point = std::mem::replace(self.solver.point_mut(), Point::empty());
-        point.z_l.fill(0.0);
-        point.z_u.fill(0.0);
-        point.lambda.fill(0.0);
-        for kappa in 0..=k {
-            let tau = self.solver.nlp().stage_times();
-            let (r, _) = split(&reference.position(t + tau[kappa]));
-            q[kappa % 2] =
-                Vector3::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]));
-            if kappa > 0 {
-                let u = Vector3::from_fn(|i, _| {
-                    let h = tau[kappa] - tau[kappa - 1];
-                    ((q[kappa % 2][i] - q[(kappa - 1) % 2][i]) / h).clamp(-lim.velocity[i], lim.velocity[i])
-                });
-                self.solver
-                    .nlp()
-                    .write_guess(&mut point.x, kappa - 1, &q[(kappa - 1) % 2], Some(&u));
-            }
-            if kappa == k {
-                self.solver.nlp().write_guess(&mut point.x, k, &q[kappa % 2], None);
-            }
-        }
+        self.solver.nlp().cold_guess(reference, t, q0, &mut point);
         *self.solver.point_mut() = point;
     }
 }

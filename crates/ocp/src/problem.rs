@@ -45,9 +45,10 @@
 
 use crate::error::{Error, Result};
 use crate::ipopt::{INFINITY, Point};
+use crate::reference::Reference;
 use crate::settings::{Formulation, OcpSettings};
 use nalgebra::{SVector, Vector3};
-use nmpc_kinematics::{ARM_JOINTS, JointLimits, Robot, WristPointDerivatives};
+use nmpc_kinematics::{ARM_JOINTS, JointLimits, Robot, WristPointDerivatives, split};
 
 const M: usize = ARM_JOINTS;
 
@@ -529,6 +530,30 @@ impl Problem {
                 sphere.into_iter().chain(band)
             })
             .fold(0.0, f64::max)
+    }
+
+    /// Writes the cold initial guess into `point`: the reference's arm joints from `t` on,
+    /// shifted to start at `q0` and kept inside the joint bounds, the inputs from their
+    /// differences inside the velocity limits, and zero multipliers.
+    pub fn cold_guess(&self, reference: &Reference, t: f64, q0: &Vector3<f64>, point: &mut Point) {
+        let k = self.intervals();
+        let lim = self.robot().limits();
+        let (r0, _) = split(&reference.position(t));
+        let tau = self.stage_times();
+        point.z_l.fill(0.0);
+        point.z_u.fill(0.0);
+        point.lambda.fill(0.0);
+        let q_at = |kappa: usize| {
+            let (r, _) = split(&reference.position(t + tau[kappa]));
+            Vector3::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]))
+        };
+        for kappa in 1..=k {
+            let (a, b) = (q_at(kappa - 1), q_at(kappa));
+            let h = tau[kappa] - tau[kappa - 1];
+            let u = Vector3::from_fn(|i, _| ((b[i] - a[i]) / h).clamp(-lim.velocity[i], lim.velocity[i]));
+            self.write_guess(&mut point.x, kappa - 1, &a, Some(&u));
+        }
+        self.write_guess(&mut point.x, k, &q_at(k), None);
     }
 
     /// Writes a primal guess for stage `κ`: `q_m`, the wrist point by forward kinematics (10d),

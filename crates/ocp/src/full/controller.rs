@@ -285,27 +285,8 @@ impl FullController {
 
     /// The initial guess from the reference, shifted to start at the current command.
     fn cold_guess(&mut self, t: f64, q0: &Vector6<f64>) {
-        let k = self.solver.nlp().intervals();
-        let r0 = self.reference.position(t);
-        let lim = self.robot.limits();
         let mut point = std::mem::replace(self.solver.point_mut(), Point::empty());
-        point.z_l.fill(0.0);
-        point.z_u.fill(0.0);
-        point.lambda.fill(0.0);
-        let tau = self.solver.nlp().stage_times().to_vec();
-        let q_at = |kappa: usize| {
-            let r = self.reference.position(t + tau[kappa]);
-            Vector6::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]))
-        };
-        for kappa in 0..=k {
-            let q = q_at(kappa);
-            let u = (kappa < k).then(|| {
-                let next = q_at(kappa + 1);
-                let h = tau[kappa + 1] - tau[kappa];
-                Vector6::from_fn(|i, _| ((next[i] - q[i]) / h).clamp(-lim.velocity[i], lim.velocity[i]))
-            });
-            self.solver.nlp().write_guess(&mut point.x, kappa, &q, u.as_ref());
-        }
+        self.solver.nlp().cold_guess(&self.reference, t, q0, &mut point);
         *self.solver.point_mut() = point;
     }
 }

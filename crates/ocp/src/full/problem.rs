@@ -31,6 +31,7 @@ use crate::ipopt::Point;
 use crate::problem::{
     Bounds, Grid, Layout, Sphere, check_instance, elbow_interval, finite, predict_spheres, shift_point_on,
 };
+use crate::reference::Reference;
 use crate::settings::{Formulation, OcpSettings};
 use nalgebra::{Matrix4, UnitQuaternion, Vector3, Vector4, Vector6};
 use nmpc_kinematics::{JOINTS, Robot};
@@ -342,6 +343,32 @@ impl FullProblem {
                 sphere.into_iter().chain(band)
             })
             .fold(0.0, f64::max)
+    }
+
+    /// Writes the cold initial guess into `point`: the reference's joints from `t` on, shifted to
+    /// start at `q0` and kept inside the joint bounds, the inputs from their differences inside
+    /// the velocity limits, and zero multipliers.
+    pub fn cold_guess(&self, reference: &Reference, t: f64, q0: &Vector6<f64>, point: &mut Point) {
+        let k = self.intervals();
+        let lim = self.robot().limits();
+        let r0 = reference.position(t);
+        let tau = self.stage_times();
+        point.z_l.fill(0.0);
+        point.z_u.fill(0.0);
+        point.lambda.fill(0.0);
+        let q_at = |kappa: usize| {
+            let r = reference.position(t + tau[kappa]);
+            Vector6::from_fn(|i, _| (q0[i] + r[i] - r0[i]).clamp(lim.position_min[i], lim.position_max[i]))
+        };
+        for kappa in 0..=k {
+            let q = q_at(kappa);
+            let u = (kappa < k).then(|| {
+                let next = q_at(kappa + 1);
+                let h = tau[kappa + 1] - tau[kappa];
+                Vector6::from_fn(|i, _| ((next[i] - q[i]) / h).clamp(-lim.velocity[i], lim.velocity[i]))
+            });
+            self.write_guess(&mut point.x, kappa, &q, u.as_ref());
+        }
     }
 
     /// Writes a primal guess for stage `κ`: the joints, the pose by forward kinematics (the
