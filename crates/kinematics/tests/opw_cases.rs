@@ -1,5 +1,6 @@
-//! The 2048 published forward/inverse cases of `../shared/data/opw_cases.yaml` (ABB IRB2400-10,
-//! KUKA KR6 R700 sixx; rs-opw-kinematics, BSD-3-Clause, see that folder's NOTICE.md).
+//! The 2048 published forward/inverse cases of `../shared/data/opw_cases.yaml`, read from its copy
+//! in `tests/data/` (ABB IRB2400-10, KUKA KR6 R700 sixx; rs-opw-kinematics, BSD-3-Clause, see
+//! `tests/data/NOTICE.md`).
 //!
 //! For every case: FK of the joints reproduces the published pose, and our IK branch set equals
 //! the published one (as sets, angles compared on the circle).
@@ -67,10 +68,23 @@ fn robot(name: &str) -> Robot {
         .expect("valid OPW robot")
 }
 
+/// The repository's copy of the shared data (`tests/data/NOTICE.md`).
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/opw_cases.yaml");
+/// The shared data folder next to the repository, where it exists.
+const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/opw_cases.yaml");
+
 fn data() -> File {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/opw_cases.yaml");
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let text = std::fs::read_to_string(DATA).unwrap_or_else(|e| panic!("{DATA}: {e}"));
     serde_saphyr::from_str(&text).expect("opw_cases.yaml parses")
+}
+
+#[test]
+fn the_copy_is_the_shared_data() {
+    // A fresh clone has only the copy; where the shared folder exists, the copy must equal it.
+    match std::fs::read(SHARED) {
+        Ok(shared) => assert!(std::fs::read(DATA).unwrap() == shared, "{DATA} differs from {SHARED}"),
+        Err(e) => println!("{SHARED} not found ({e}): checked the copy only"),
+    }
 }
 
 fn same_joints(a: &Vector6<f64>, b: &Vector6<f64>, tol: f64) -> bool {
