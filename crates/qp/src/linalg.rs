@@ -1,0 +1,288 @@
+//! Dense stage kernels on preallocated, column-major [`DMatrix`] storage: the products of the
+//! Riccati recursion, a partial Cholesky factorization and the triangular solves. None of them
+//! allocates.
+//!
+//! Why hand-written: nalgebra's `gemm` hands matrices larger than 5×5 to `matrixmultiply`, whose
+//! packing costs more than the product at the stage sizes here (nx ≤ 25); `benches/benches/qp.rs`
+//! (`kernels/*`) measures both, and `docs/qp.md` has the numbers. The kernels loop over whole
+//! columns so that the compiler vectorizes the inner loops.
+
+use nalgebra::{DMatrix, DVector};
+
+/// `Σ_i a_i b_i` with four accumulators (the compiler may not reassociate one).
+#[inline]
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0; 4];
+    let chunks = n / 4;
+    for c in 0..chunks {
+        let i = 4 * c;
+        acc[0] += a[i] * b[i];
+        acc[1] += a[i + 1] * b[i + 1];
+        acc[2] += a[i + 2] * b[i + 2];
+        acc[3] += a[i + 3] * b[i + 3];
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for i in 4 * chunks..n {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+/// `y += α x`.
+#[inline]
+pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+/// `C = A B` (`C` is `m × n`, `A` is `m × p`, `B` is `p × n`), column by column.
+pub fn gemm_nn(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &mut DMatrix<f64>) {
+    let (m, p) = a.shape();
+    let n = b.ncols();
+    debug_assert_eq!(b.nrows(), p);
+    debug_assert_eq!(c.shape(), (m, n));
+    let (a, b) = (a.as_slice(), b.as_slice());
+    let c = c.as_mut_slice();
+    for j in 0..n {
+        let cj = &mut c[j * m..(j + 1) * m];
+        cj.fill(0.0);
+        for l in 0..p {
+            let blj = b[l + j * p];
+            if blj != 0.0 {
+                axpy(blj, &a[l * m..(l + 1) * m], cj);
+            }
+        }
+    }
+}
+
+/// `C = A[r0.., r0..] B`: the product with the trailing square block of `A` from row and column
+/// `r0` (the `P_{k+1}` of a partial factor).
+pub fn gemm_nn_block(a: &DMatrix<f64>, r0: usize, b: &DMatrix<f64>, c: &mut DMatrix<f64>) {
+    let lda = a.nrows();
+    let m = lda - r0;
+    let n = b.ncols();
+    debug_assert_eq!(b.nrows(), m);
+    debug_assert_eq!(c.shape(), (m, n));
+    let (a, b) = (a.as_slice(), b.as_slice());
+    let c = c.as_mut_slice();
+    for j in 0..n {
+        let cj = &mut c[j * m..(j + 1) * m];
+        cj.fill(0.0);
+        for l in 0..m {
+            let blj = b[l + j * m];
+            if blj != 0.0 {
+                let off = (r0 + l) * lda + r0;
+                axpy(blj, &a[off..off + m], cj);
+            }
+        }
+    }
+}
+
+/// The lower triangle of `C += Aᵀ B` (`A` is `p × n`, `B` is `p × n`, `C` is `n × n`): the
+/// entries `i ≥ j` only, for a product known to be symmetric.
+pub fn gemm_tn_lower_add(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &mut DMatrix<f64>) {
+    let (p, n) = a.shape();
+    debug_assert_eq!(b.shape(), (p, n));
+    debug_assert_eq!(c.shape(), (n, n));
+    let (a, b) = (a.as_slice(), b.as_slice());
+    let c = c.as_mut_slice();
+    for j in 0..n {
+        let bj = &b[j * p..(j + 1) * p];
+        for i in j..n {
+            c[i + j * n] += dot(&a[i * p..(i + 1) * p], bj);
+        }
+    }
+}
+
+/// Factorizes the first `ncols` columns of the symmetric `M` (lower triangle) in place:
+///
+/// ```text
+/// M = [M11 M12; M21 M22] = [L11 0; L21 I] [I 0; 0 M22 − L21 L21ᵀ] [L11ᵀ L21ᵀ; 0 I]
+/// ```
+///
+/// so that `L11` (lower, `ncols × ncols`) and `L21` replace `M11`, `M21`, and the lower triangle
+/// of `M22` becomes the Schur complement `M22 − L21 L21ᵀ`. With `ncols = n` this is a full
+/// Cholesky factorization. Returns `false`, leaving `M` partly factorized, when a pivot is not
+/// positive (or not finite): `M11` is not positive definite.
+pub fn cholesky_partial(m: &mut DMatrix<f64>, ncols: usize) -> bool {
+    let n = m.nrows();
+    debug_assert!(ncols <= n && m.ncols() == n);
+    let a = m.as_mut_slice();
+    for j in 0..ncols {
+        let pivot = a[j + j * n];
+        if !(pivot > 0.0 && pivot.is_finite()) {
+            return false;
+        }
+        let l = pivot.sqrt();
+        a[j + j * n] = l;
+        let inv = 1.0 / l;
+        for i in j + 1..n {
+            a[i + j * n] *= inv;
+        }
+        // Right-looking update of the trailing lower triangle, column by column.
+        let (head, tail) = a.split_at_mut((j + 1) * n);
+        let col_j = &head[j * n..(j + 1) * n];
+        for c in j + 1..n {
+            let f = col_j[c];
+            if f != 0.0 {
+                let off = (c - j - 1) * n;
+                axpy(-f, &col_j[c..n], &mut tail[off + c..off + n]);
+            }
+        }
+    }
+    true
+}
+
+/// Copies the lower triangle of the trailing block `M[r.., r..]` into its upper triangle.
+pub fn symmetrize_trailing(m: &mut DMatrix<f64>, r: usize) {
+    let n = m.nrows();
+    for j in r..n {
+        for i in j + 1..n {
+            m[(j, i)] = m[(i, j)];
+        }
+    }
+}
+
+/// Solves `L11 y = y` in place (forward substitution), `L11` the leading `k × k` lower factor of
+/// `m`.
+pub fn solve_lower(m: &DMatrix<f64>, k: usize, y: &mut [f64]) {
+    let n = m.nrows();
+    let a = m.as_slice();
+    for j in 0..k {
+        let yj = y[j] / a[j + j * n];
+        y[j] = yj;
+        for i in j + 1..k {
+            y[i] -= a[i + j * n] * yj;
+        }
+    }
+}
+
+/// Solves `L11ᵀ y = y` in place (back substitution).
+pub fn solve_lower_t(m: &DMatrix<f64>, k: usize, y: &mut [f64]) {
+    let n = m.nrows();
+    let a = m.as_slice();
+    for j in (0..k).rev() {
+        let s = dot(&a[j * n + j + 1..j * n + k], &y[j + 1..k]);
+        y[j] = (y[j] - s) / a[j + j * n];
+    }
+}
+
+/// `y += α A x` for a column range of `A`: the columns `c0..c0 + x.len()`, rows `r0..r0 + y.len()`.
+pub fn gemv_block(
+    alpha: f64,
+    a: &DMatrix<f64>,
+    r0: usize,
+    c0: usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
+    let m = a.nrows();
+    let s = a.as_slice();
+    for (l, xl) in x.iter().enumerate() {
+        if *xl != 0.0 {
+            let col = &s[(c0 + l) * m + r0..(c0 + l) * m + r0 + y.len()];
+            axpy(alpha * xl, col, y);
+        }
+    }
+}
+
+/// `y += α Aᵀ x` for a block of `A`: rows `r0..r0 + x.len()`, columns `c0..c0 + y.len()`.
+pub fn gemv_t_block(
+    alpha: f64,
+    a: &DMatrix<f64>,
+    r0: usize,
+    c0: usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
+    let m = a.nrows();
+    let s = a.as_slice();
+    for (l, yl) in y.iter_mut().enumerate() {
+        let col = &s[(c0 + l) * m + r0..(c0 + l) * m + r0 + x.len()];
+        *yl += alpha * dot(col, x);
+    }
+}
+
+/// `y += α A x` for the whole of `A`.
+pub fn gemv(alpha: f64, a: &DMatrix<f64>, x: &DVector<f64>, y: &mut DVector<f64>) {
+    gemv_block(alpha, a, 0, 0, x.as_slice(), y.as_mut_slice());
+}
+
+/// `y += α Aᵀ x` for the whole of `A`.
+pub fn gemv_t(alpha: f64, a: &DMatrix<f64>, x: &DVector<f64>, y: &mut DVector<f64>) {
+    gemv_t_block(alpha, a, 0, 0, x.as_slice(), y.as_mut_slice());
+}
+
+/// `‖v‖∞` (0 for an empty slice).
+#[inline]
+pub fn norm_inf(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spd(n: usize, seed: u64) -> DMatrix<f64> {
+        let g = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 13 + seed as usize) % 11) as f64 - 5.0);
+        &g * g.transpose() + DMatrix::identity(n, n) * (n as f64)
+    }
+
+    #[test]
+    fn products_match_nalgebra() {
+        let a = DMatrix::from_fn(7, 5, |i, j| (i as f64) - 0.5 * (j as f64) + 0.1);
+        let b = DMatrix::from_fn(5, 9, |i, j| (i * j) as f64 * 0.3 - 1.0);
+        let mut c = DMatrix::zeros(7, 9);
+        gemm_nn(&a, &b, &mut c);
+        assert!((&c - &a * &b).amax() < 1e-12);
+        let b2 = DMatrix::from_fn(7, 5, |i, j| (i + 2 * j) as f64 * 0.1);
+        let mut l = DMatrix::from_element(5, 5, 1.0);
+        gemm_tn_lower_add(&a, &b2, &mut l);
+        let full = a.transpose() * &b2 + DMatrix::from_element(5, 5, 1.0);
+        for j in 0..5 {
+            for i in j..5 {
+                assert!((l[(i, j)] - full[(i, j)]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn partial_cholesky_leaves_the_schur_complement() {
+        let m0 = spd(6, 3);
+        let mut m = m0.clone();
+        assert!(cholesky_partial(&mut m, 2));
+        symmetrize_trailing(&mut m, 2);
+        let m11 = m0.view((0, 0), (2, 2));
+        let m21 = m0.view((2, 0), (4, 2));
+        let schur = m0.view((2, 2), (4, 4)) - m21 * m11.try_inverse().expect("spd") * m21.transpose();
+        assert!((m.view((2, 2), (4, 4)) - schur).amax() < 1e-10);
+        // Full factorization and the two triangular solves give M⁻¹ v.
+        let mut f = m0.clone();
+        assert!(cholesky_partial(&mut f, 6));
+        let v = DVector::from_fn(6, |i, _| i as f64 - 2.0);
+        let mut y = v.clone();
+        solve_lower(&f, 6, y.as_mut_slice());
+        solve_lower_t(&f, 6, y.as_mut_slice());
+        assert!((&m0 * &y - &v).amax() < 1e-10);
+        let mut indefinite = -m0;
+        assert!(!cholesky_partial(&mut indefinite, 1));
+    }
+
+    #[test]
+    fn matrix_vector_blocks() {
+        let a = DMatrix::from_fn(5, 4, |i, j| (i * 4 + j) as f64);
+        let x = [1.0, -1.0];
+        let mut y = [0.0; 3];
+        gemv_block(2.0, &a, 1, 2, &x, &mut y);
+        let want = 2.0 * a.view((1, 2), (3, 2)) * DVector::from_column_slice(&x);
+        assert!((DVector::from_column_slice(&y) - want).amax() < 1e-12);
+        let xt = [1.0, 2.0, 3.0];
+        let mut yt = [0.5; 2];
+        gemv_t_block(1.0, &a, 1, 2, &xt, &mut yt);
+        let want_t = a.view((1, 2), (3, 2)).transpose() * DVector::from_column_slice(&xt);
+        assert!((DVector::from_column_slice(&yt) - want_t - DVector::from_element(2, 0.5)).amax() < 1e-12);
+    }
+}

@@ -1,0 +1,270 @@
+//! The per-stage elimination of the inequality slacks `t`, multipliers `λ` and soft slacks `s`
+//! from the Newton system, the recovery of their steps, the step length and the update.
+//!
+//! For the lower side of constraint `i` (the upper side is the same with `−Δc`), with the
+//! complementarity right-hand side `rc` (`λ t` for the predictor, Mehrotra's
+//! `λ t + Δλ_aff Δt_aff − σ μ` for the corrector):
+//!
+//! ```text
+//! d = λ / t,  ρ = (rc + λ r_l) / t                                hard rows:  D = d,  q = ρ
+//! soft rows:  d_s = λ_s / s,  ζ = Z + d + d_s,  α = r_s + ρ + rc_s / s,
+//!             D = d (Z + d_s) / ζ,  q = ρ − d α / ζ
+//! recovery:   Δs = −(α + d Δc) / ζ,  Δt = Δc + Δs + r_l,  Δλ = −(rc + λ Δt) / t,
+//!             Δλ_s = −(rc_s + λ_s Δs) / s
+//! ```
+//!
+//! so that the reduced system has the barrier Hessian `∇cᵀ diag(Dl + Du) ∇c` and the gradient
+//! term `∇cᵀ (ql − qu)` (`riccati.rs`).
+
+use crate::linalg::norm_inf;
+use crate::residuals::constraint_values;
+use crate::workspace::{HARD, Workspace};
+
+impl Workspace {
+    /// The barrier weights `D = Dl + Du` and the soft sides' `ζ`.
+    pub(crate) fn barrier_weights(&mut self) {
+        for st in &mut self.stages {
+            for i in 0..st.dd.len() {
+                let dl = st.mask_l[i] * st.lam_l[i] / st.t_l[i];
+                let du = st.mask_u[i] * st.lam_u[i] / st.t_u[i];
+                let s = st.soft_of[i];
+                let (mut eff_l, mut eff_u) = (dl, du);
+                if s != HARD {
+                    if st.mask_l[i] != 0.0 {
+                        let ds = st.lam_sl[s] / st.sl[s];
+                        let zeta = st.zl2[s] + dl + ds;
+                        st.zeta_l[s] = zeta;
+                        eff_l = dl * (st.zl2[s] + ds) / zeta;
+                    }
+                    if st.mask_u[i] != 0.0 {
+                        let ds = st.lam_su[s] / st.su[s];
+                        let zeta = st.zu2[s] + du + ds;
+                        st.zeta_u[s] = zeta;
+                        eff_u = du * (st.zu2[s] + ds) / zeta;
+                    }
+                }
+                st.dd[i] = eff_l + eff_u;
+            }
+        }
+    }
+
+    /// The predictor's complementarity right-hand side, `rc = λ t`.
+    pub(crate) fn rc_affine(&mut self) {
+        for st in &mut self.stages {
+            rc_mul(&mut st.rc_l, &st.lam_l, &st.t_l, &st.mask_l);
+            rc_mul(&mut st.rc_u, &st.lam_u, &st.t_u, &st.mask_u);
+            for j in 0..st.ns {
+                let i = st.idxs[j];
+                st.rc_sl[j] = st.mask_l[i] * st.lam_sl[j] * st.sl[j];
+                st.rc_su[j] = st.mask_u[i] * st.lam_su[j] * st.su[j];
+            }
+        }
+    }
+
+    /// The corrector's right-hand side, `rc = λ t + Δλ_aff Δt_aff − σμ`, from the predictor's
+    /// step still in the step buffers.
+    pub(crate) fn rc_corrector(&mut self, sigma_mu: f64) {
+        for st in &mut self.stages {
+            for i in 0..st.rc_l.len() {
+                st.rc_l[i] = st.mask_l[i]
+                    * (st.lam_l[i] * st.t_l[i] + st.dlam_l[i] * st.dt_l[i] - sigma_mu);
+                st.rc_u[i] = st.mask_u[i]
+                    * (st.lam_u[i] * st.t_u[i] + st.dlam_u[i] * st.dt_u[i] - sigma_mu);
+            }
+            for j in 0..st.ns {
+                let i = st.idxs[j];
+                st.rc_sl[j] = st.mask_l[i]
+                    * (st.lam_sl[j] * st.sl[j] + st.dlam_sl[j] * st.dsl[j] - sigma_mu);
+                st.rc_su[j] = st.mask_u[i]
+                    * (st.lam_su[j] * st.su[j] + st.dlam_su[j] * st.dsu[j] - sigma_mu);
+            }
+        }
+    }
+
+    /// The barrier's gradient term `qe = ql − qu` for the current `rc`.
+    pub(crate) fn barrier_rhs(&mut self) {
+        for st in &mut self.stages {
+            for i in 0..st.qe.len() {
+                let mut ql = 0.0;
+                let mut qu = 0.0;
+                let s = st.soft_of[i];
+                if st.mask_l[i] != 0.0 {
+                    let rho = (st.rc_l[i] + st.lam_l[i] * st.res_l[i]) / st.t_l[i];
+                    ql = rho;
+                    if s != HARD {
+                        let d = st.lam_l[i] / st.t_l[i];
+                        let a = st.res_sl[s] + rho + st.rc_sl[s] / st.sl[s];
+                        st.alpha_l[s] = a;
+                        ql = rho - d * a / st.zeta_l[s];
+                    }
+                }
+                if st.mask_u[i] != 0.0 {
+                    let rho = (st.rc_u[i] + st.lam_u[i] * st.res_u[i]) / st.t_u[i];
+                    qu = rho;
+                    if s != HARD {
+                        let d = st.lam_u[i] / st.t_u[i];
+                        let a = st.res_su[s] + rho + st.rc_su[s] / st.su[s];
+                        st.alpha_u[s] = a;
+                        qu = rho - d * a / st.zeta_u[s];
+                    }
+                }
+                st.qe[i] = ql - qu;
+            }
+        }
+    }
+
+    /// Recovers `Δt`, `Δλ`, `Δs`, `Δλ_s` from `Δw` (module docs).
+    pub(crate) fn recover(&mut self) {
+        for st in &mut self.stages {
+            constraint_values(&st.idxb, &st.dct, st.dw.as_slice(), st.dc.as_mut_slice());
+            for i in 0..st.dc.len() {
+                let dc = st.dc[i];
+                let s = st.soft_of[i];
+                if st.mask_l[i] != 0.0 {
+                    let (t, lam) = (st.t_l[i], st.lam_l[i]);
+                    let mut ds = 0.0;
+                    if s != HARD {
+                        ds = -(st.alpha_l[s] + lam / t * dc) / st.zeta_l[s];
+                        st.dsl[s] = ds;
+                        st.dlam_sl[s] = -(st.rc_sl[s] + st.lam_sl[s] * ds) / st.sl[s];
+                    }
+                    let dt = dc + ds + st.res_l[i];
+                    st.dt_l[i] = dt;
+                    st.dlam_l[i] = -(st.rc_l[i] + lam * dt) / t;
+                } else {
+                    st.dt_l[i] = 0.0;
+                    st.dlam_l[i] = 0.0;
+                    if s != HARD {
+                        st.dsl[s] = 0.0;
+                        st.dlam_sl[s] = 0.0;
+                    }
+                }
+                if st.mask_u[i] != 0.0 {
+                    let (t, lam) = (st.t_u[i], st.lam_u[i]);
+                    let mut ds = 0.0;
+                    if s != HARD {
+                        ds = -(st.alpha_u[s] - lam / t * dc) / st.zeta_u[s];
+                        st.dsu[s] = ds;
+                        st.dlam_su[s] = -(st.rc_su[s] + st.lam_su[s] * ds) / st.su[s];
+                    }
+                    let dt = -dc + ds + st.res_u[i];
+                    st.dt_u[i] = dt;
+                    st.dlam_u[i] = -(st.rc_u[i] + lam * dt) / t;
+                } else {
+                    st.dt_u[i] = 0.0;
+                    st.dlam_u[i] = 0.0;
+                    if s != HARD {
+                        st.dsu[s] = 0.0;
+                        st.dlam_su[s] = 0.0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The largest `α ≤ 1` that keeps every slack and multiplier nonnegative.
+    pub(crate) fn max_step(&self) -> f64 {
+        let mut a: f64 = 1.0;
+        let mut limit = |v: &[f64], dv: &[f64]| {
+            for (x, dx) in v.iter().zip(dv) {
+                if *dx < 0.0 {
+                    a = a.min(-x / dx);
+                }
+            }
+        };
+        for st in &self.stages {
+            // Inactive sides have zero steps, so they never limit.
+            limit(st.t_l.as_slice(), st.dt_l.as_slice());
+            limit(st.lam_l.as_slice(), st.dlam_l.as_slice());
+            limit(st.t_u.as_slice(), st.dt_u.as_slice());
+            limit(st.lam_u.as_slice(), st.dlam_u.as_slice());
+            limit(st.sl.as_slice(), st.dsl.as_slice());
+            limit(st.lam_sl.as_slice(), st.dlam_sl.as_slice());
+            limit(st.su.as_slice(), st.dsu.as_slice());
+            limit(st.lam_su.as_slice(), st.dlam_su.as_slice());
+        }
+        a
+    }
+
+    /// `μ` after a step of length `α` along the step buffers.
+    pub(crate) fn mu_after(&self, alpha: f64) -> f64 {
+        if self.n_ineq == 0 {
+            return 0.0;
+        }
+        let pair = |x: &[f64], dx: &[f64], y: &[f64], dy: &[f64]| -> f64 {
+            x.iter()
+                .zip(dx)
+                .zip(y.iter().zip(dy))
+                .map(|((x, dx), (y, dy))| (x + alpha * dx) * (y + alpha * dy))
+                .sum()
+        };
+        let mut s = 0.0;
+        for st in &self.stages {
+            // Inactive sides hold λ = 0 with zero steps, so they add nothing.
+            s += pair(
+                st.t_l.as_slice(),
+                st.dt_l.as_slice(),
+                st.lam_l.as_slice(),
+                st.dlam_l.as_slice(),
+            );
+            s += pair(
+                st.t_u.as_slice(),
+                st.dt_u.as_slice(),
+                st.lam_u.as_slice(),
+                st.dlam_u.as_slice(),
+            );
+            s += pair(
+                st.sl.as_slice(),
+                st.dsl.as_slice(),
+                st.lam_sl.as_slice(),
+                st.dlam_sl.as_slice(),
+            );
+            s += pair(
+                st.su.as_slice(),
+                st.dsu.as_slice(),
+                st.lam_su.as_slice(),
+                st.dlam_su.as_slice(),
+            );
+        }
+        s / self.n_ineq as f64
+    }
+
+    /// Whether every step entry is finite.
+    pub(crate) fn step_finite(&self) -> bool {
+        self.stages.iter().all(|st| {
+            [
+                &st.dw, &st.dpi, &st.dt_l, &st.dt_u, &st.dlam_l, &st.dlam_u, &st.dsl, &st.dsu,
+                &st.dlam_sl, &st.dlam_su,
+            ]
+            .iter()
+            .all(|v| norm_inf(v.as_slice()).is_finite())
+        })
+    }
+
+    /// The update `z += α Δz` of every primal and dual variable.
+    pub(crate) fn update(&mut self, alpha: f64) {
+        for st in &mut self.stages {
+            st.w.axpy(alpha, &st.dw, 1.0);
+            st.pi.axpy(alpha, &st.dpi, 1.0);
+            st.t_l.axpy(alpha, &st.dt_l, 1.0);
+            st.t_u.axpy(alpha, &st.dt_u, 1.0);
+            st.lam_l.axpy(alpha, &st.dlam_l, 1.0);
+            st.lam_u.axpy(alpha, &st.dlam_u, 1.0);
+            st.sl.axpy(alpha, &st.dsl, 1.0);
+            st.su.axpy(alpha, &st.dsu, 1.0);
+            st.lam_sl.axpy(alpha, &st.dlam_sl, 1.0);
+            st.lam_su.axpy(alpha, &st.dlam_su, 1.0);
+        }
+    }
+}
+
+fn rc_mul(
+    rc: &mut nalgebra::DVector<f64>,
+    lam: &nalgebra::DVector<f64>,
+    t: &nalgebra::DVector<f64>,
+    mask: &nalgebra::DVector<f64>,
+) {
+    for i in 0..rc.len() {
+        rc[i] = mask[i] * lam[i] * t[i];
+    }
+}
