@@ -94,24 +94,31 @@ pub fn solve_until(
         ws.barrier_rhs();
         ws.riccati_solve();
         ws.recover();
-        let mut sigma = 0.0;
         if ws.n_ineq > 0 && norms.mu > 0.0 {
             let a_aff = ws.max_step();
-            let mu_aff = ws.mu_after(a_aff);
-            sigma = (mu_aff / norms.mu).clamp(0.0, 1.0).powi(3);
+            let mu_aff = ws.mu_after(a_aff, a_aff);
+            let sigma = (mu_aff / norms.mu).clamp(0.0, 1.0).powi(3);
             // Corrector, on the same factorization.
-            ws.rc_corrector(sigma * norms.mu);
+            // The centring target never falls below a tenth of the complementarity tolerance:
+            // a μ far below it while stationarity still lags leaves slacks so close to zero
+            // that the barrier weights λ/t lose every digit (measured on random QPs).
+            ws.rc_corrector((sigma * norms.mu).max(0.1 * ws.settings.tol_comp));
             ws.barrier_rhs();
             ws.riccati_solve();
             ws.recover();
         }
-        let _ = sigma;
         info.riccati_solve_time += t1.elapsed();
         if !ws.step_finite() {
             break Status::NumericalTrouble;
         }
-        let alpha = (ws.settings.tau * ws.max_step()).min(1.0);
-        let alpha = if ws.n_ineq == 0 { 1.0 } else { alpha };
+        // One step length for the primal and the dual variables: separate ones break the
+        // linearity of the stationarity residual of a QP, and measured worse here (20 of 20
+        // random QPs with exact L1 penalties failed, against 0 of 20).
+        let alpha = if ws.n_ineq == 0 {
+            1.0
+        } else {
+            (ws.settings.tau * ws.max_step()).min(1.0)
+        };
         ws.update(alpha);
         info.iterations += 1;
         stalls = if alpha < TINY_STEP { stalls + 1 } else { 0 };
@@ -192,6 +199,20 @@ impl Workspace {
                     let tu = (st.ub[i] - st.cval[i] + su).max(1.0);
                     (tl, tu, mu0 / tl, mu0 / tu)
                 };
+                // A cold or primal start of a soft side splits the slack's stationarity
+                // `Z s + z = λ + λ_s` evenly between the two multipliers where that is larger
+                // than `mu0 / t`: a large (exact) L1 weight otherwise starts the iteration far
+                // off dual feasibility, and Mehrotra's corrector then diverges (measured:
+                // `docs/qp.md`).
+                let (mut ll, mut lu) = (ll, lu);
+                if s != HARD && warm != WarmStart::PrimalDual {
+                    let half_l = 0.5 * (st.zl2[s] * sl + st.zl[s]);
+                    let half_u = 0.5 * (st.zu2[s] * su + st.zu[s]);
+                    ll = ll.max(half_l);
+                    lu = lu.max(half_u);
+                    st.lam_sl[s] = st.mask_l[i] * st.lam_sl[s].max(half_l);
+                    st.lam_su[s] = st.mask_u[i] * st.lam_su[s].max(half_u);
+                }
                 // Inactive sides: t = 1, λ = 0, fixed.
                 let (ml, mu) = (st.mask_l[i], st.mask_u[i]);
                 st.t_l[i] = if ml != 0.0 { tl } else { 1.0 };

@@ -164,30 +164,34 @@ impl Workspace {
 
     /// The largest `α ≤ 1` that keeps every slack and multiplier nonnegative.
     pub(crate) fn max_step(&self) -> f64 {
-        let mut a: f64 = 1.0;
-        let mut limit = |v: &[f64], dv: &[f64]| {
+        fn limit(a: &mut f64, v: &[f64], dv: &[f64]) {
             for (x, dx) in v.iter().zip(dv) {
                 if *dx < 0.0 {
-                    a = a.min(-x / dx);
+                    *a = a.min(-x / dx);
                 }
             }
-        };
+        }
+        let mut a = 1.0f64;
         for st in &self.stages {
             // Inactive sides have zero steps, so they never limit.
-            limit(st.t_l.as_slice(), st.dt_l.as_slice());
-            limit(st.lam_l.as_slice(), st.dlam_l.as_slice());
-            limit(st.t_u.as_slice(), st.dt_u.as_slice());
-            limit(st.lam_u.as_slice(), st.dlam_u.as_slice());
-            limit(st.sl.as_slice(), st.dsl.as_slice());
-            limit(st.lam_sl.as_slice(), st.dlam_sl.as_slice());
-            limit(st.su.as_slice(), st.dsu.as_slice());
-            limit(st.lam_su.as_slice(), st.dlam_su.as_slice());
+            for (v, dv) in [
+                (&st.t_l, &st.dt_l),
+                (&st.t_u, &st.dt_u),
+                (&st.sl, &st.dsl),
+                (&st.su, &st.dsu),
+                (&st.lam_l, &st.dlam_l),
+                (&st.lam_u, &st.dlam_u),
+                (&st.lam_sl, &st.dlam_sl),
+                (&st.lam_su, &st.dlam_su),
+            ] {
+                limit(&mut a, v.as_slice(), dv.as_slice());
+            }
         }
         a
     }
 
-    /// `μ` after a step of length `α` along the step buffers.
-    pub(crate) fn mu_after(&self, alpha: f64) -> f64 {
+    /// `μ` after a primal step `ap` and a dual step `ad` along the step buffers.
+    pub(crate) fn mu_after(&self, ap: f64, ad: f64) -> f64 {
         if self.n_ineq == 0 {
             return 0.0;
         }
@@ -195,7 +199,7 @@ impl Workspace {
             x.iter()
                 .zip(dx)
                 .zip(y.iter().zip(dy))
-                .map(|((x, dx), (y, dy))| (x + alpha * dx) * (y + alpha * dy))
+                .map(|((x, dx), (y, dy))| (x + ap * dx) * (y + ad * dy))
                 .sum()
         };
         let mut s = 0.0;
@@ -245,13 +249,13 @@ impl Workspace {
     pub(crate) fn update(&mut self, alpha: f64) {
         for st in &mut self.stages {
             st.w.axpy(alpha, &st.dw, 1.0);
-            st.pi.axpy(alpha, &st.dpi, 1.0);
             st.t_l.axpy(alpha, &st.dt_l, 1.0);
             st.t_u.axpy(alpha, &st.dt_u, 1.0);
-            st.lam_l.axpy(alpha, &st.dlam_l, 1.0);
-            st.lam_u.axpy(alpha, &st.dlam_u, 1.0);
             st.sl.axpy(alpha, &st.dsl, 1.0);
             st.su.axpy(alpha, &st.dsu, 1.0);
+            st.pi.axpy(alpha, &st.dpi, 1.0);
+            st.lam_l.axpy(alpha, &st.dlam_l, 1.0);
+            st.lam_u.axpy(alpha, &st.dlam_u, 1.0);
             st.lam_sl.axpy(alpha, &st.dlam_sl, 1.0);
             st.lam_su.axpy(alpha, &st.dlam_su, 1.0);
         }
