@@ -130,14 +130,7 @@ impl Dims {
     ///
     /// # Errors
     /// As [`Dims::new`].
-    pub fn uniform(
-        n: usize,
-        nx: usize,
-        nu: usize,
-        idxbx: &[usize],
-        ng: usize,
-        idxs: &[usize],
-    ) -> Result<Self, Error> {
+    pub fn uniform(n: usize, nx: usize, nu: usize, idxbx: &[usize], ng: usize, idxs: &[usize]) -> Result<Self, Error> {
         let stage = |nu: usize| {
             StageDims::new(nx, nu)
                 .with_all_box_u()
@@ -147,11 +140,7 @@ impl Dims {
         let mut stages: Vec<StageDims> = (0..n).map(|_| stage(nu).with_soft(idxs)).collect();
         // The last stage has no input: its soft indices shift down by the missing input bounds.
         let last = stage(0);
-        let shifted: Vec<usize> = idxs
-            .iter()
-            .filter(|&&i| i >= nu)
-            .map(|&i| i - nu)
-            .collect();
+        let shifted: Vec<usize> = idxs.iter().filter(|&&i| i >= nu).map(|&i| i - nu).collect();
         stages.push(last.with_soft(&shifted));
         Self::new(stages)
     }

@@ -26,21 +26,13 @@ const STALL_LIMIT: usize = 5;
 /// (unless the status is [`Status::InvalidData`], which leaves `sol` unchanged). The wall-clock
 /// limit is `settings.time_limit` from now. No allocation, I/O or lock.
 pub fn solve(ws: &mut Workspace, qp: &OcpQp, sol: &mut Solution) -> Status {
-    let deadline = ws
-        .settings
-        .time_limit
-        .and_then(|d| Instant::now().checked_add(d));
+    let deadline = ws.settings.time_limit.and_then(|d| Instant::now().checked_add(d));
     solve_until(ws, qp, sol, deadline)
 }
 
 /// As [`solve`], with an absolute deadline (the caller's control-cycle clock) instead of
 /// `settings.time_limit`.
-pub fn solve_until(
-    ws: &mut Workspace,
-    qp: &OcpQp,
-    sol: &mut Solution,
-    deadline: Option<Instant>,
-) -> Status {
+pub fn solve_until(ws: &mut Workspace, qp: &OcpQp, sol: &mut Solution, deadline: Option<Instant>) -> Status {
     let start = Instant::now();
     let warm = ws.settings.warm_start;
     if qp.dims() != &ws.dims
@@ -67,6 +59,14 @@ pub fn solve_until(
         info.res_ineq = norms.ineq;
         info.mu = norms.mu;
         if ws.converged(&norms, &scales) {
+            // A start that is already a KKT point was never factorized: check that it is a
+            // minimum, not a saddle.
+            if info.iterations == 0 {
+                ws.barrier_weights();
+                if ws.factorize().is_err() {
+                    break Status::NotPositiveDefinite;
+                }
+            }
             break Status::Solved;
         }
         if !(norms.stat.is_finite() && norms.eq.is_finite() && norms.ineq.is_finite()) {
@@ -129,7 +129,7 @@ pub fn solve_until(
     };
     ws.write_solution(sol);
     info.status = status;
-    info.objective = qp.objective(&sol.x, &sol.u, &sol.sl, &sol.su);
+    info.objective = ws.objective();
     info.solve_time = start.elapsed();
     ws.info = info;
     status
@@ -137,8 +137,17 @@ pub fn solve_until(
 
 fn solution_finite(sol: &Solution) -> bool {
     [
-        &sol.x, &sol.u, &sol.sl, &sol.su, &sol.pi, &sol.lam_lb, &sol.lam_ub, &sol.lam_sl,
-        &sol.lam_su, &sol.t_lb, &sol.t_ub,
+        &sol.x,
+        &sol.u,
+        &sol.sl,
+        &sol.su,
+        &sol.pi,
+        &sol.lam_lb,
+        &sol.lam_ub,
+        &sol.lam_sl,
+        &sol.lam_su,
+        &sol.t_lb,
+        &sol.t_ub,
     ]
     .iter()
     .all(|vs| vs.iter().all(|v| v.iter().all(|x| x.is_finite())))
@@ -254,14 +263,7 @@ impl Workspace {
             let st = &mut tail[0];
             st.gh.fill(0.0);
             if st.nx1 > 0 {
-                crate::linalg::gemv_t_block(
-                    1.0,
-                    &st.ba,
-                    0,
-                    0,
-                    st.pi.as_slice(),
-                    st.gh.as_mut_slice(),
-                );
+                crate::linalg::gemv_t_block(1.0, &st.ba, 0, 0, st.pi.as_slice(), st.gh.as_mut_slice());
                 phi += st.pi.dot(&st.b_off);
             }
             if let Some(p) = head.last() {
@@ -278,13 +280,7 @@ impl Workspace {
                     phi -= st.lam_u[i] * st.ub[i];
                 }
             }
-            add_constraint_transpose(
-                &st.idxb,
-                &st.dct,
-                -1.0,
-                st.dc.as_slice(),
-                st.gh.as_mut_slice(),
-            );
+            add_constraint_transpose(&st.idxb, &st.dct, -1.0, st.dc.as_slice(), st.gh.as_mut_slice());
             res = res.max(norm_inf(st.gh.as_slice()));
             for j in 0..st.ns {
                 let i = st.idxs[j];
@@ -295,6 +291,23 @@ impl Workspace {
         }
         let tol = self.settings.tol_infeas;
         res / scale <= tol && phi / scale >= tol
+    }
+
+    /// The objective at the iterate, `Σ ½ wᵀ RSQ w + gᵀ w` plus the slack penalties (`gh` as
+    /// scratch).
+    fn objective(&mut self) -> f64 {
+        let mut f = 0.0;
+        for st in &mut self.stages {
+            st.gh.fill(0.0);
+            crate::linalg::gemv_block(0.5, &st.rsq, 0, 0, st.w.as_slice(), st.gh.as_mut_slice());
+            st.gh += &st.g;
+            f += crate::linalg::dot(st.gh.as_slice(), st.w.as_slice());
+            for j in 0..st.ns {
+                let (l, u) = (st.sl[j], st.su[j]);
+                f += (0.5 * st.zl2[j] * l + st.zl[j]) * l + (0.5 * st.zu2[j] * u + st.zu[j]) * u;
+            }
+        }
+        f
     }
 
     fn write_solution(&self, sol: &mut Solution) {

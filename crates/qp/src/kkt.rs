@@ -103,9 +103,7 @@ pub fn kkt_residuals(qp: &OcpQp, sol: &Solution) -> KktResiduals {
             if lb.is_finite() {
                 let gap = c - lb + sl;
                 out.primal = out.primal.max(-gap);
-                out.complementarity = out
-                    .complementarity
-                    .max((sol.lam_lb[k][i] * gap.max(0.0)).abs());
+                out.complementarity = out.complementarity.max((sol.lam_lb[k][i] * gap.max(0.0)).abs());
                 out.dual = out.dual.max(-sol.lam_lb[k][i]);
             } else {
                 out.dual = out.dual.max(sol.lam_lb[k][i].abs());
@@ -113,9 +111,7 @@ pub fn kkt_residuals(qp: &OcpQp, sol: &Solution) -> KktResiduals {
             if ub.is_finite() {
                 let gap = ub - c + su;
                 out.primal = out.primal.max(-gap);
-                out.complementarity = out
-                    .complementarity
-                    .max((sol.lam_ub[k][i] * gap.max(0.0)).abs());
+                out.complementarity = out.complementarity.max((sol.lam_ub[k][i] * gap.max(0.0)).abs());
                 out.dual = out.dual.max(-sol.lam_ub[k][i]);
             } else {
                 out.dual = out.dual.max(sol.lam_ub[k][i].abs());

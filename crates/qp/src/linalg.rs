@@ -171,14 +171,7 @@ pub fn solve_lower_t(m: &DMatrix<f64>, k: usize, y: &mut [f64]) {
 }
 
 /// `y += α A x` for a column range of `A`: the columns `c0..c0 + x.len()`, rows `r0..r0 + y.len()`.
-pub fn gemv_block(
-    alpha: f64,
-    a: &DMatrix<f64>,
-    r0: usize,
-    c0: usize,
-    x: &[f64],
-    y: &mut [f64],
-) {
+pub fn gemv_block(alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64], y: &mut [f64]) {
     let m = a.nrows();
     let s = a.as_slice();
     for (l, xl) in x.iter().enumerate() {
@@ -190,14 +183,7 @@ pub fn gemv_block(
 }
 
 /// `y += α Aᵀ x` for a block of `A`: rows `r0..r0 + x.len()`, columns `c0..c0 + y.len()`.
-pub fn gemv_t_block(
-    alpha: f64,
-    a: &DMatrix<f64>,
-    r0: usize,
-    c0: usize,
-    x: &[f64],
-    y: &mut [f64],
-) {
+pub fn gemv_t_block(alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64], y: &mut [f64]) {
     let m = a.nrows();
     let s = a.as_slice();
     for (l, yl) in y.iter_mut().enumerate() {

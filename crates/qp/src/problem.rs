@@ -138,9 +138,7 @@ impl OcpQp {
                     && st.d.shape() == (s.ng, s.nu)
                     && st.lg.len() == s.ng
                     && st.ug.len() == s.ng
-                    && [&st.zl, &st.zu, &st.zl2, &st.zu2]
-                        .iter()
-                        .all(|v| v.len() == s.ns())
+                    && [&st.zl, &st.zu, &st.zl2, &st.zu2].iter().all(|v| v.len() == s.ns())
             })
     }
 
@@ -165,17 +163,11 @@ impl OcpQp {
             ];
             let weights = [&st.zl, &st.zu, &st.zl2, &st.zu2];
             mats.iter().all(|m| finite(m))
-                && weights
-                    .iter()
-                    .all(|w| w.iter().all(|v| v.is_finite() && *v >= 0.0))
+                && weights.iter().all(|w| w.iter().all(|v| v.is_finite() && *v >= 0.0))
                 && (0..s.nc()).all(|i| {
                     let (lb, ub) = self.bounds(k, i);
                     let soft = s.idxs.binary_search(&i).is_ok();
-                    !lb.is_nan()
-                        && !ub.is_nan()
-                        && lb < f64::INFINITY
-                        && ub > f64::NEG_INFINITY
-                        && (soft || lb <= ub)
+                    !lb.is_nan() && !ub.is_nan() && lb < f64::INFINITY && ub > f64::NEG_INFINITY && (soft || lb <= ub)
                 })
         })
     }
@@ -210,13 +202,7 @@ impl OcpQp {
     }
 
     /// The objective at a primal point (`x`, `u`, and the slacks `sl`, `su` of the soft rows).
-    pub fn objective(
-        &self,
-        x: &[DVector<f64>],
-        u: &[DVector<f64>],
-        sl: &[DVector<f64>],
-        su: &[DVector<f64>],
-    ) -> f64 {
+    pub fn objective(&self, x: &[DVector<f64>], u: &[DVector<f64>], sl: &[DVector<f64>], su: &[DVector<f64>]) -> f64 {
         self.stages
             .iter()
             .enumerate()
@@ -229,10 +215,7 @@ impl OcpQp {
                     + (0..sl[k].len())
                         .map(|j| {
                             let (l, h) = (sl[k][j], su[k][j]);
-                            0.5 * st.zl2[j] * l * l
-                                + st.zl[j] * l
-                                + 0.5 * st.zu2[j] * h * h
-                                + st.zu[j] * h
+                            0.5 * st.zl2[j] * l * l + st.zl[j] * l + 0.5 * st.zu2[j] * h * h + st.zu[j] * h
                         })
                         .sum::<f64>()
             })

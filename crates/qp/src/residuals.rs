@@ -154,13 +154,7 @@ pub(crate) fn constraint_values(idxb: &[usize], dct: &DMatrix<f64>, v: &[f64], c
 }
 
 /// `y += α ∇cᵀ v` for a vector `v` over the stage's constraints.
-pub(crate) fn add_constraint_transpose(
-    idxb: &[usize],
-    dct: &DMatrix<f64>,
-    alpha: f64,
-    v: &[f64],
-    y: &mut [f64],
-) {
+pub(crate) fn add_constraint_transpose(idxb: &[usize], dct: &DMatrix<f64>, alpha: f64, v: &[f64], y: &mut [f64]) {
     for (&vi, &j) in v.iter().zip(idxb) {
         y[j] += alpha * vi;
     }
@@ -184,13 +178,7 @@ fn stage_residuals(st: &mut StageWork, prev: Option<&StageWork>, next: Option<&S
     for i in 0..st.dc.len() {
         st.dc[i] = st.lam_l[i] - st.lam_u[i];
     }
-    add_constraint_transpose(
-        &st.idxb,
-        &st.dct,
-        -1.0,
-        st.dc.as_slice(),
-        st.res_w.as_mut_slice(),
-    );
+    add_constraint_transpose(&st.idxb, &st.dct, -1.0, st.dc.as_slice(), st.res_w.as_mut_slice());
 
     // r_b = BA w + b − x_{k+1}
     if let Some(nx) = next {
@@ -210,9 +198,7 @@ fn stage_residuals(st: &mut StageWork, prev: Option<&StageWork>, next: Option<&S
     }
     for j in 0..st.ns {
         let i = st.idxs[j];
-        st.res_sl[j] =
-            st.mask_l[i] * (st.zl2[j] * st.sl[j] + st.zl[j] - st.lam_l[i] - st.lam_sl[j]);
-        st.res_su[j] =
-            st.mask_u[i] * (st.zu2[j] * st.su[j] + st.zu[j] - st.lam_u[i] - st.lam_su[j]);
+        st.res_sl[j] = st.mask_l[i] * (st.zl2[j] * st.sl[j] + st.zl[j] - st.lam_l[i] - st.lam_sl[j]);
+        st.res_su[j] = st.mask_u[i] * (st.zu2[j] * st.su[j] + st.zu[j] - st.lam_u[i] - st.lam_su[j]);
     }
 }

@@ -22,8 +22,8 @@
 //! `Δu_{k+1} = −L⁻ᵀ (y_{k+1} + L21ᵀ Δx_{k+1})`, `Δπ_k = P_{k+1} Δx_{k+1} + p_{k+1}`.
 
 use crate::linalg::{
-    cholesky_partial, gemm_nn_block, gemm_tn_lower_add, gemv_block, gemv_t_block, solve_lower,
-    solve_lower_t, symmetrize_trailing,
+    cholesky_partial, gemm_nn_block, gemm_tn_lower_add, gemv_block, gemv_t_block, solve_lower, solve_lower_t,
+    symmetrize_trailing,
 };
 use crate::residuals::add_constraint_transpose;
 use crate::workspace::Workspace;
@@ -86,24 +86,11 @@ impl Workspace {
             let st = &mut head[k];
             let next = tail.first();
             st.gh.copy_from(&st.res_w);
-            add_constraint_transpose(
-                &st.idxb,
-                &st.dct,
-                1.0,
-                st.qe.as_slice(),
-                st.gh.as_mut_slice(),
-            );
+            add_constraint_transpose(&st.idxb, &st.dct, 1.0, st.qe.as_slice(), st.gh.as_mut_slice());
             if let Some(nx) = next {
                 // tmp1 = P_{k+1} r_b + p_{k+1}
                 st.tmp1.copy_from(&nx.p);
-                gemv_block(
-                    1.0,
-                    &nx.m,
-                    nx.nu,
-                    nx.nu,
-                    st.res_b.as_slice(),
-                    st.tmp1.as_mut_slice(),
-                );
+                gemv_block(1.0, &nx.m, nx.nu, nx.nu, st.res_b.as_slice(), st.tmp1.as_mut_slice());
                 gemv_t_block(1.0, &st.ba, 0, 0, st.tmp1.as_slice(), st.gh.as_mut_slice());
             }
             let nu = st.nu;
@@ -114,14 +101,7 @@ impl Workspace {
                 solve_lower(&st.m, nu, &mut st.gh.as_mut_slice()[..nu]);
                 // p = ĝ_x − L21 y
                 st.p.copy_from(&st.gh.rows(nu, st.nx));
-                gemv_block(
-                    -1.0,
-                    &st.m,
-                    nu,
-                    0,
-                    &st.gh.as_slice()[..nu],
-                    st.p.as_mut_slice(),
-                );
+                gemv_block(-1.0, &st.m, nu, 0, &st.gh.as_slice()[..nu], st.p.as_mut_slice());
             }
         }
         // Forward.
@@ -155,14 +135,7 @@ impl Workspace {
             }
             // Δπ_k = P_{k+1} Δx_{k+1} + p_{k+1}
             st.dpi.copy_from(&nx.p);
-            gemv_block(
-                1.0,
-                &nx.m,
-                nu1,
-                nu1,
-                &nx.dw.as_slice()[nu1..],
-                st.dpi.as_mut_slice(),
-            );
+            gemv_block(1.0, &nx.m, nu1, nu1, &nx.dw.as_slice()[nu1..], st.dpi.as_mut_slice());
         }
     }
 }

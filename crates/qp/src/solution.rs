@@ -42,23 +42,17 @@ impl Solution {
     /// A zero point of these dimensions (multipliers zero, inequality slacks one).
     pub fn new(dims: &Dims) -> Self {
         let per = |f: &dyn Fn(usize) -> usize| -> Vec<DVector<f64>> {
-            (0..=dims.horizon())
-                .map(|k| DVector::zeros(f(k)))
-                .collect()
+            (0..=dims.horizon()).map(|k| DVector::zeros(f(k))).collect()
         };
         let ones = |f: &dyn Fn(usize) -> usize| -> Vec<DVector<f64>> {
-            (0..=dims.horizon())
-                .map(|k| DVector::from_element(f(k), 1.0))
-                .collect()
+            (0..=dims.horizon()).map(|k| DVector::from_element(f(k), 1.0)).collect()
         };
         Self {
             x: per(&|k| dims.stage(k).nx),
             u: per(&|k| dims.stage(k).nu),
             sl: per(&|k| dims.stage(k).ns()),
             su: per(&|k| dims.stage(k).ns()),
-            pi: (0..dims.horizon())
-                .map(|k| DVector::zeros(dims.nx_next(k)))
-                .collect(),
+            pi: (0..dims.horizon()).map(|k| DVector::zeros(dims.nx_next(k))).collect(),
             lam_lb: per(&|k| dims.stage(k).nc()),
             lam_ub: per(&|k| dims.stage(k).nc()),
             lam_sl: per(&|k| dims.stage(k).ns()),
@@ -79,11 +73,7 @@ impl Solution {
             && all(&self.sl, &|k| dims.stage(k).ns())
             && all(&self.su, &|k| dims.stage(k).ns())
             && self.pi.len() == n
-            && self
-                .pi
-                .iter()
-                .enumerate()
-                .all(|(k, p)| p.len() == dims.nx_next(k))
+            && self.pi.iter().enumerate().all(|(k, p)| p.len() == dims.nx_next(k))
             && all(&self.lam_lb, &|k| dims.stage(k).nc())
             && all(&self.lam_ub, &|k| dims.stage(k).nc())
             && all(&self.lam_sl, &|k| dims.stage(k).ns())

@@ -66,17 +66,13 @@ impl Workspace {
     pub(crate) fn rc_corrector(&mut self, sigma_mu: f64) {
         for st in &mut self.stages {
             for i in 0..st.rc_l.len() {
-                st.rc_l[i] = st.mask_l[i]
-                    * (st.lam_l[i] * st.t_l[i] + st.dlam_l[i] * st.dt_l[i] - sigma_mu);
-                st.rc_u[i] = st.mask_u[i]
-                    * (st.lam_u[i] * st.t_u[i] + st.dlam_u[i] * st.dt_u[i] - sigma_mu);
+                st.rc_l[i] = st.mask_l[i] * (st.lam_l[i] * st.t_l[i] + st.dlam_l[i] * st.dt_l[i] - sigma_mu);
+                st.rc_u[i] = st.mask_u[i] * (st.lam_u[i] * st.t_u[i] + st.dlam_u[i] * st.dt_u[i] - sigma_mu);
             }
             for j in 0..st.ns {
                 let i = st.idxs[j];
-                st.rc_sl[j] = st.mask_l[i]
-                    * (st.lam_sl[j] * st.sl[j] + st.dlam_sl[j] * st.dsl[j] - sigma_mu);
-                st.rc_su[j] = st.mask_u[i]
-                    * (st.lam_su[j] * st.su[j] + st.dlam_su[j] * st.dsu[j] - sigma_mu);
+                st.rc_sl[j] = st.mask_l[i] * (st.lam_sl[j] * st.sl[j] + st.dlam_sl[j] * st.dsl[j] - sigma_mu);
+                st.rc_su[j] = st.mask_u[i] * (st.lam_su[j] * st.su[j] + st.dlam_su[j] * st.dsu[j] - sigma_mu);
             }
         }
     }
@@ -237,8 +233,16 @@ impl Workspace {
     pub(crate) fn step_finite(&self) -> bool {
         self.stages.iter().all(|st| {
             [
-                &st.dw, &st.dpi, &st.dt_l, &st.dt_u, &st.dlam_l, &st.dlam_u, &st.dsl, &st.dsu,
-                &st.dlam_sl, &st.dlam_su,
+                &st.dw,
+                &st.dpi,
+                &st.dt_l,
+                &st.dt_u,
+                &st.dlam_l,
+                &st.dlam_u,
+                &st.dsl,
+                &st.dsu,
+                &st.dlam_sl,
+                &st.dlam_su,
             ]
             .iter()
             .all(|v| norm_inf(v.as_slice()).is_finite())

@@ -135,12 +135,7 @@ impl Workspace {
                 let (nu, nx, nv) = (s.nu, s.nx, s.nv());
                 let nx1 = dims.nx_next(k);
                 let (nc, ns, ng) = (s.nc(), s.ns(), s.ng);
-                let idxb = s
-                    .idxbu
-                    .iter()
-                    .copied()
-                    .chain(s.idxbx.iter().map(|&i| nu + i))
-                    .collect();
+                let idxb = s.idxbu.iter().copied().chain(s.idxbx.iter().map(|&i| nu + i)).collect();
                 let mut soft_of = vec![HARD; nc];
                 for (j, &i) in s.idxs.iter().enumerate() {
                     soft_of[i] = j;

@@ -75,7 +75,10 @@ fn active_bounds_at_the_optimum() {
             st.r *= 100.0;
         }
         let (gap, dist, kkt, _) = compare(&qp);
-        assert!(gap <= 1e-8 && dist <= 1e-5 && kkt <= 1e-6, "seed {seed}: {gap:e} {dist:e} {kkt:e}");
+        assert!(
+            gap <= 1e-8 && dist <= 1e-5 && kkt <= 1e-6,
+            "seed {seed}: {gap:e} {dist:e} {kkt:e}"
+        );
     }
 }
 
@@ -83,13 +86,17 @@ fn active_bounds_at_the_optimum() {
 fn redundant_rows() {
     // Every general row repeated, and a box bound repeated as a general row.
     for seed in 0..10 {
-        let base = random_qp(&Shape { n: 4, ng: 2, p_soft: 0.0, ..Shape::default() }, seed);
+        let base = random_qp(
+            &Shape {
+                n: 4,
+                ng: 2,
+                p_soft: 0.0,
+                ..Shape::default()
+            },
+            seed,
+        );
         let dims = base.dims();
-        let stages = dims
-            .stages()
-            .iter()
-            .map(|s| s.clone().with_general(2 * s.ng))
-            .collect();
+        let stages = dims.stages().iter().map(|s| s.clone().with_general(2 * s.ng)).collect();
         let dims2 = nmpc_qp::Dims::new(stages).expect("dims");
         let mut qp = OcpQp::new(&dims2);
         for (k, (dst, src)) in qp.stages.iter_mut().zip(&base.stages).enumerate() {
@@ -106,7 +113,10 @@ fn redundant_rows() {
             };
         }
         let (gap, dist, kkt, _) = compare(&qp);
-        assert!(gap <= 1e-8 && dist <= 1e-5 && kkt <= 1e-6, "seed {seed}: {gap:e} {dist:e} {kkt:e}");
+        assert!(
+            gap <= 1e-8 && dist <= 1e-5 && kkt <= 1e-6,
+            "seed {seed}: {gap:e} {dist:e} {kkt:e}"
+        );
     }
 }
 
@@ -115,7 +125,15 @@ fn zero_cost_on_some_variables() {
     // Zero cost on every input and the middle states (only bounds and the dynamics pin them
     // down), semidefinite stage Hessians: the optimum value is unique, the point may not be.
     for seed in 0..10 {
-        let mut qp = random_qp(&Shape { n: 5, delta: 0.0, p_inf: 0.0, ..Shape::default() }, seed);
+        let mut qp = random_qp(
+            &Shape {
+                n: 5,
+                delta: 0.0,
+                p_inf: 0.0,
+                ..Shape::default()
+            },
+            seed,
+        );
         let n = qp.stages.len();
         for (k, st) in qp.stages.iter_mut().enumerate() {
             st.r_uu.fill(0.0);
@@ -160,7 +178,10 @@ fn infeasible_hard_rows_made_soft() {
             seed,
         );
         let (gap, dist, kkt, _) = compare(&qp);
-        assert!(gap <= 1e-8 && dist <= 1e-5 && kkt <= 1e-6, "seed {seed}: {gap:e} {dist:e} {kkt:e}");
+        assert!(
+            gap <= 1e-8 && dist <= 1e-5 && kkt <= 1e-6,
+            "seed {seed}: {gap:e} {dist:e} {kkt:e}"
+        );
     }
 }
 

@@ -38,9 +38,7 @@ pub fn decomposed_qp(spheres: usize, seed: u64) -> OcpQp {
     let robot = Robot::staubli_tx2_90();
     let lim = robot.limits();
     let n = FINE + TAIL;
-    let h: Vec<f64> = (0..n)
-        .map(|k| if k < FINE { DT } else { TAIL_DT })
-        .collect();
+    let h: Vec<f64> = (0..n).map(|k| if k < FINE { DT } else { TAIL_DT }).collect();
     let wiggle = (seed % 97) as f64 / 97.0 - 0.5;
     let q0 = Vector3::new(0.3 + 0.2 * wiggle, 0.2, 1.4);
     let v = Vector3::new(0.6, -0.4 + 0.2 * wiggle, 0.5);
@@ -51,10 +49,7 @@ pub fn decomposed_qp(spheres: usize, seed: u64) -> OcpQp {
     let qbar: Vec<Vector3<f64>> = tau.iter().map(|t| q0 + v * *t).collect();
     let pbar: Vec<Vector3<f64>> = qbar.iter().map(|q| robot.wrist_point(q)).collect();
     // The reference runs a little ahead of the linearisation trajectory.
-    let pdes: Vec<Vector3<f64>> = tau
-        .iter()
-        .map(|t| robot.wrist_point(&(q0 + v * (t * 1.1))))
-        .collect();
+    let pdes: Vec<Vector3<f64>> = tau.iter().map(|t| robot.wrist_point(&(q0 + v * (t * 1.1)))).collect();
     // Spheres near the middle of the path, their surfaces 5 cm beyond the wrist's reach.
     let mid = pbar[n / 2];
     let centres: Vec<Vector3<f64>> = (0..spheres)

@@ -7,9 +7,7 @@
 pub mod decomposed;
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
-};
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
 use nalgebra::{DMatrix, DVector};
 use nmpc_qp::sparse::{Csc, SparseQp};
 use nmpc_qp::{Dims, OcpQp, Solution, StageDims};
@@ -168,21 +166,23 @@ pub fn random_qp(shape: &Shape, seed: u64) -> OcpQp {
         for j in 0..s.ns() {
             st.zl[j] = rng.random_range(0.1..10.0);
             st.zu[j] = rng.random_range(0.1..10.0);
-            st.zl2[j] = if rng.random_bool(0.5) { rng.random_range(0.0..2.0) } else { 0.0 };
-            st.zu2[j] = if rng.random_bool(0.5) { rng.random_range(0.0..2.0) } else { 0.0 };
+            st.zl2[j] = if rng.random_bool(0.5) {
+                rng.random_range(0.0..2.0)
+            } else {
+                0.0
+            };
+            st.zu2[j] = if rng.random_bool(0.5) {
+                rng.random_range(0.0..2.0)
+            } else {
+                0.0
+            };
         }
     }
     qp
 }
 
 fn to_clarabel(m: &Csc) -> CscMatrix<f64> {
-    CscMatrix::new(
-        m.nrows,
-        m.ncols,
-        m.colptr.clone(),
-        m.rowval.clone(),
-        m.nzval.clone(),
-    )
+    CscMatrix::new(m.nrows, m.ncols, m.colptr.clone(), m.rowval.clone(), m.nzval.clone())
 }
 
 /// A Clarabel solver set up on the sparse form of `qp`, tolerances tight for an oracle.
@@ -198,15 +198,8 @@ pub fn clarabel_solver(qp: &OcpQp, tol: f64) -> (DefaultSolver<f64>, SparseQp) {
         .build()
         .expect("settings");
     let cones = [ZeroConeT(sp.n_eq), NonnegativeConeT(sp.n_ineq)];
-    let solver = DefaultSolver::new(
-        &to_clarabel(&sp.p),
-        &sp.c,
-        &to_clarabel(&sp.a),
-        &sp.b,
-        &cones,
-        settings,
-    )
-    .expect("clarabel set-up");
+    let solver = DefaultSolver::new(&to_clarabel(&sp.p), &sp.c, &to_clarabel(&sp.a), &sp.b, &cones, settings)
+        .expect("clarabel set-up");
     (solver, sp)
 }
 
@@ -225,7 +218,7 @@ pub fn primal_distance(a: &Solution, b: &Solution) -> f64 {
     let mut size: f64 = 1.0;
     for (va, vb) in [(&a.x, &b.x), (&a.u, &b.u)] {
         for (x, y) in va.iter().zip(vb.iter()) {
-            if x.len() > 0 {
+            if !x.is_empty() {
                 diff = diff.max((x - y).amax());
                 size = size.max(y.amax());
             }
