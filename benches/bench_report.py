@@ -246,6 +246,54 @@ def scaling_section(rows, img):
     return "\n".join(out)
 
 
+def qp_section(qp, img):
+    """The QP solver (issue 14): distributions, warm starts, scaling, targets."""
+    if not qp:
+        return "The QP benchmark did not run."
+
+    def us(x):
+        return f"{x * 1e6:.1f}"
+
+    def table(rows):
+        out = ["| row | samples | not solved | median [µs] | p99 [µs] | max [µs] | iterations (median) |", "|---|---|---|---|---|---|---|"]
+        for r in rows:
+            out.append(f"| {r['name']} | {r['count']} | {r['unsolved']} | {us(r['median'])} | {us(r['p99'])} | {us(r['max'])} | {r['iterations_median']} |")
+        return out
+
+    dec = qp["decomposed"]
+    ours = [r for r in dec if r["name"].startswith("ours")]
+    cl = [r for r in dec if r["name"].startswith("Clarabel")]
+    speedups = [c["median"] / o["median"] for o, c in zip(ours, cl)]
+    med_max = max(r["median"] for r in ours)
+    p99_max = max(r["p99"] for r in ours)
+    lin = qp["linear_ratio"]
+    hor = {r["name"]: r for r in qp["horizon"]}
+    o10, o100 = hor.get("ours, N = 10"), hor.get("ours, N = 100")
+    per_it = ""
+    if o10 and o100:
+        pi = (o100["median"] / o100["iterations_median"]) / (o10["median"] / o10["iterations_median"])
+        per_it = f"; per iteration {pi:.1f}"
+    out = [
+        "| target (issue 14) | measured | met |",
+        "|---|---|---|",
+        f"| decomposed OCP QP to 1e-8: median ≤ 100 µs | {us(min(r['median'] for r in ours))}–{us(med_max)} µs | {met(med_max <= 100e-6)} |",
+        f"| decomposed OCP QP to 1e-8: p99 ≤ 300 µs | {us(min(r['p99'] for r in ours))}–{us(p99_max)} µs | {met(p99_max <= 300e-6)} |",
+        f"| ≥ 10× faster than Clarabel by median | {min(speedups):.1f}–{max(speedups):.1f}× | {met(min(speedups) >= 10)} |",
+        f"| linear in N: t(N = 100) / t(N = 10) ≤ 12 | {lin:.1f}{per_it} | {met(lin <= 12)} |",
+        "",
+        "Decomposed OCP QP (N = 15, nx = 12, nu = 3; 2 to 4 soft rows per stage; cold starts):",
+        "",
+    ]
+    out += table(dec)
+    out += ["", "Warm starts (each QP of a sequence started from the previous one's solution):", ""]
+    out += table(qp["warm"])
+    out += ["", f"![solve time against N]({img}/qp_n.svg)", "", f"![solve time against nx]({img}/qp_nx.svg)", ""]
+    out += table(qp["horizon"])
+    out += [""]
+    out += table(qp["states"])
+    return "\n".join(out)
+
+
 CRITERION_TARGETS = {
     "forward (tool pose)": 300.0,
     "inverse (all branches)": 2000.0,
@@ -345,6 +393,7 @@ def main():
         "peer_summary": peer_summary(peer),
         "peer_table": peer_table,
         "scaling": scaling_section(load(os.path.join(d, "scaling.json"), []), img),
+        "qp": qp_section(load(os.path.join(d, "qp.json")), img),
         "criterion": criterion_section(a.criterion),
         "rt_step": rt_section(os.path.join(d, "rt_step.txt")),
     }

@@ -7,6 +7,7 @@
 #      instances and solutions, solves them with CasADi, checks the optimum, times both),
 #      statistics to target/peer/peer.json;
 #   4. the scaling curves: benches/benches/scaling.rs (docs/img/scaling_*.svg, target/bench/scaling.json);
+#      and the QP solver against Clarabel: benches/benches/qp.rs (docs/img/qp_*.svg, target/bench/qp.json);
 #   5. the C API's real-time test, examples/c/rt_step.c with RT_CALLS calls (built against a
 #      temporary install as ci/c-examples.sh does);
 #   6. benches/bench_report.py writes docs/benchmarks.md from those files.
@@ -67,6 +68,12 @@ echo "$peer_rc" > "$out/peer_rc.txt"
 
 step "4/5 scaling curves"
 SCALING_JSON="$out/scaling.json" cargo bench -p nmpc-benches --locked --bench scaling | tee "$out/scaling.md"
+
+step "4b/5 QP solver (nmpc-qp against Clarabel)"
+qp_quick=0
+[ "$quick" = 1 ] && qp_quick=1
+QP_QUICK=$qp_quick QP_JSON="$out/qp.json" QP_IMG_DIR="${SCALING_IMG_DIR:-$root/docs/img}" \
+    cargo bench -p nmpc-benches --locked --bench qp | tee "$out/qp.md"
 
 step "5/5 C API rt_step $RT_CALLS"
 work=$(mktemp -d)

@@ -11,9 +11,8 @@
 
 use nmpc_benches::{Case, Setup, closed_loop};
 use nmpc_ocp::{ControllerMode, Formulation};
-use plotters::prelude::*;
 
-type Curve = (String, Vec<(f64, f64)>);
+use nmpc_benches::Curve;
 
 /// `SCALING_QUICK=1`: two points per curve (smoke run of `ci/bench.sh`).
 fn quick() -> bool {
@@ -85,41 +84,7 @@ fn rows_json() -> std::sync::MutexGuard<'static, Vec<String>> {
 }
 
 fn plot(path: &str, x_label: &str, curves: &[Curve]) -> Result<(), Box<dyn std::error::Error>> {
-    let x_max = curves
-        .iter()
-        .flat_map(|(_, p)| p.iter().map(|v| v.0))
-        .fold(1.0, f64::max);
-    let y_max = curves
-        .iter()
-        .flat_map(|(_, p)| p.iter().map(|v| v.1))
-        .fold(1.0, f64::max);
-    let root = SVGBackend::new(path, (720, 480)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..x_max * 1.05, (0.1..y_max * 1.5).log_scale())?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc("median solve time [ms]")
-        .draw()?;
-    for (i, (name, points)) in curves.iter().enumerate() {
-        let color = Palette99::pick(i).to_rgba();
-        chart
-            .draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(2)))?
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-        chart.draw_series(points.iter().map(|p| Circle::new(*p, 3, color.filled())))?;
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
-    root.present()?;
-    Ok(())
+    nmpc_benches::plot_curves(path, x_label, "median solve time [ms]", 0.1, curves)
 }
 
 fn main() {

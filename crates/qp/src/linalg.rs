@@ -10,7 +10,7 @@
 use nalgebra::{DMatrix, DVector};
 
 /// `Σ_i a_i b_i` with four accumulators (the compiler may not reassociate one).
-#[inline]
+#[inline(always)]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
@@ -31,83 +31,123 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// `y += α x`.
-#[inline]
+#[inline(always)]
 pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += alpha * xi;
     }
 }
 
-/// `C = A B` (`C` is `m × n`, `A` is `m × p`, `B` is `p × n`), column by column.
-pub fn gemm_nn(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &mut DMatrix<f64>) {
-    let (m, p) = a.shape();
-    let n = b.ncols();
-    debug_assert_eq!(b.nrows(), p);
-    debug_assert_eq!(c.shape(), (m, n));
-    let (a, b) = (a.as_slice(), b.as_slice());
-    let c = c.as_mut_slice();
+/// `C[0..m, j] (+)= Σ_l A[a0 + i + l lda] B[l + j ldb]` for the columns `j < n`, rows from
+/// `i_start(j)`: the register-blocked core of the products. Four rows of a column of `C` stay in
+/// an accumulator over the whole inner dimension (one vector register with AVX2), so `C` is
+/// loaded and stored once per entry.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn gemm_core(
+    a: &[f64],
+    lda: usize,
+    a0: usize,
+    m: usize,
+    k: usize,
+    b: &[f64],
+    ldb: usize,
+    n: usize,
+    c: &mut [f64],
+    ldc: usize,
+    accumulate: bool,
+    lower: bool,
+) {
     for j in 0..n {
-        let cj = &mut c[j * m..(j + 1) * m];
-        cj.fill(0.0);
-        for l in 0..p {
-            let blj = b[l + j * p];
-            if blj != 0.0 {
-                axpy(blj, &a[l * m..(l + 1) * m], cj);
+        let bj = &b[j * ldb..j * ldb + k];
+        let cj = &mut c[j * ldc..j * ldc + m];
+        // In lower mode the rows above the diagonal's block of four are skipped (the few
+        // entries above the diagonal that are computed are never read).
+        let mut i0 = if lower { j / 4 * 4 } else { 0 };
+        while i0 + 4 <= m {
+            let mut acc = [0.0f64; 4];
+            for (l, &blj) in bj.iter().enumerate() {
+                let off = a0 + i0 + l * lda;
+                let av = &a[off..off + 4];
+                acc[0] += av[0] * blj;
+                acc[1] += av[1] * blj;
+                acc[2] += av[2] * blj;
+                acc[3] += av[3] * blj;
+            }
+            let cv = &mut cj[i0..i0 + 4];
+            if accumulate {
+                cv[0] += acc[0];
+                cv[1] += acc[1];
+                cv[2] += acc[2];
+                cv[3] += acc[3];
+            } else {
+                cv.copy_from_slice(&acc);
+            }
+            i0 += 4;
+        }
+        for i in i0..m {
+            let mut acc = 0.0;
+            for (l, &blj) in bj.iter().enumerate() {
+                acc += a[a0 + i + l * lda] * blj;
+            }
+            if accumulate {
+                cj[i] += acc;
+            } else {
+                cj[i] = acc;
             }
         }
     }
 }
 
-/// `C = A[r0.., r0..] B`: the product with the trailing square block of `A` from row and column
-/// `r0` (the `P_{k+1}` of a partial factor).
-pub fn gemm_nn_block(a: &DMatrix<f64>, r0: usize, b: &DMatrix<f64>, c: &mut DMatrix<f64>) {
+/// The body of [`gemm_nn_block`].
+#[inline(always)]
+fn gemm_nn_block_body(a: &DMatrix<f64>, r0: usize, b: &DMatrix<f64>, c: &mut DMatrix<f64>) {
     let lda = a.nrows();
     let m = lda - r0;
     let n = b.ncols();
     debug_assert_eq!(b.nrows(), m);
     debug_assert_eq!(c.shape(), (m, n));
-    let (a, b) = (a.as_slice(), b.as_slice());
-    let c = c.as_mut_slice();
-    for j in 0..n {
-        let cj = &mut c[j * m..(j + 1) * m];
-        cj.fill(0.0);
-        for l in 0..m {
-            let blj = b[l + j * m];
-            if blj != 0.0 {
-                let off = (r0 + l) * lda + r0;
-                axpy(blj, &a[off..off + m], cj);
-            }
-        }
-    }
+    gemm_core(
+        a.as_slice(),
+        lda,
+        r0 * lda + r0,
+        m,
+        m,
+        b.as_slice(),
+        m,
+        n,
+        c.as_mut_slice(),
+        m,
+        false,
+        false,
+    );
 }
 
-/// The lower triangle of `C += Aᵀ B` (`A` is `p × n`, `B` is `p × n`, `C` is `n × n`): the
-/// entries `i ≥ j` only, for a product known to be symmetric.
-pub fn gemm_tn_lower_add(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &mut DMatrix<f64>) {
-    let (p, n) = a.shape();
+/// The body of [`gemm_nn_lower_add`].
+#[inline(always)]
+fn gemm_nn_lower_add_body(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &mut DMatrix<f64>) {
+    let (n, p) = a.shape();
     debug_assert_eq!(b.shape(), (p, n));
     debug_assert_eq!(c.shape(), (n, n));
-    let (a, b) = (a.as_slice(), b.as_slice());
-    let c = c.as_mut_slice();
-    for j in 0..n {
-        let bj = &b[j * p..(j + 1) * p];
-        for i in j..n {
-            c[i + j * n] += dot(&a[i * p..(i + 1) * p], bj);
-        }
-    }
+    gemm_core(
+        a.as_slice(),
+        n,
+        0,
+        n,
+        p,
+        b.as_slice(),
+        p,
+        n,
+        c.as_mut_slice(),
+        n,
+        true,
+        true,
+    );
 }
 
-/// Factorizes the first `ncols` columns of the symmetric `M` (lower triangle) in place:
-///
-/// ```text
-/// M = [M11 M12; M21 M22] = [L11 0; L21 I] [I 0; 0 M22 − L21 L21ᵀ] [L11ᵀ L21ᵀ; 0 I]
-/// ```
-///
-/// so that `L11` (lower, `ncols × ncols`) and `L21` replace `M11`, `M21`, and the lower triangle
-/// of `M22` becomes the Schur complement `M22 − L21 L21ᵀ`. With `ncols = n` this is a full
-/// Cholesky factorization. Returns `false`, leaving `M` partly factorized, when a pivot is not
-/// positive (or not finite): `M11` is not positive definite.
-pub fn cholesky_partial(m: &mut DMatrix<f64>, ncols: usize) -> bool {
+/// The body of [`cholesky_partial`].
+#[inline(always)]
+fn cholesky_partial_body(m: &mut DMatrix<f64>, ncols: usize) -> bool {
     let n = m.nrows();
     debug_assert!(ncols <= n && m.ncols() == n);
     let a = m.as_mut_slice();
@@ -170,8 +210,9 @@ pub fn solve_lower_t(m: &DMatrix<f64>, k: usize, y: &mut [f64]) {
     }
 }
 
-/// `y += α A x` for a column range of `A`: the columns `c0..c0 + x.len()`, rows `r0..r0 + y.len()`.
-pub fn gemv_block(alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64], y: &mut [f64]) {
+/// The body of [`gemv_block`].
+#[inline(always)]
+fn gemv_block_body(alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64], y: &mut [f64]) {
     let m = a.nrows();
     let s = a.as_slice();
     for (l, xl) in x.iter().enumerate() {
@@ -182,8 +223,9 @@ pub fn gemv_block(alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64],
     }
 }
 
-/// `y += α Aᵀ x` for a block of `A`: rows `r0..r0 + x.len()`, columns `c0..c0 + y.len()`.
-pub fn gemv_t_block(alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64], y: &mut [f64]) {
+/// The body of [`gemv_t_block`].
+#[inline(always)]
+fn gemv_t_block_body(alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64], y: &mut [f64]) {
     let m = a.nrows();
     let s = a.as_slice();
     for (l, yl) in y.iter_mut().enumerate() {
@@ -221,13 +263,16 @@ mod tests {
     fn products_match_nalgebra() {
         let a = DMatrix::from_fn(7, 5, |i, j| (i as f64) - 0.5 * (j as f64) + 0.1);
         let b = DMatrix::from_fn(5, 9, |i, j| (i * j) as f64 * 0.3 - 1.0);
-        let mut c = DMatrix::zeros(7, 9);
-        gemm_nn(&a, &b, &mut c);
-        assert!((&c - &a * &b).amax() < 1e-12);
+        let _ = b;
         let b2 = DMatrix::from_fn(7, 5, |i, j| (i + 2 * j) as f64 * 0.1);
         let mut l = DMatrix::from_element(5, 5, 1.0);
-        gemm_tn_lower_add(&a, &b2, &mut l);
+        gemm_nn_lower_add(&a.transpose(), &b2, &mut l);
         let full = a.transpose() * &b2 + DMatrix::from_element(5, 5, 1.0);
+        let p = DMatrix::from_fn(9, 9, |i, j| (i * 9 + j) as f64 * 0.01);
+        let bb = DMatrix::from_fn(6, 4, |i, j| (i + j) as f64 - 2.0);
+        let mut pb = DMatrix::zeros(6, 4);
+        gemm_nn_block(&p, 3, &bb, &mut pb);
+        assert!((pb - p.view((3, 3), (6, 6)) * &bb).amax() < 1e-12);
         for j in 0..5 {
             for i in j..5 {
                 assert!((l[(i, j)] - full[(i, j)]).abs() < 1e-12);
@@ -272,3 +317,88 @@ mod tests {
         assert!((DVector::from_column_slice(&yt) - want_t - DVector::from_element(2, 0.5)).amax() < 1e-12);
     }
 }
+
+/// `M[i, c] += d v_i v_c` for `i ≥ c`: the lower triangle of a rank-one update `M += d v vᵀ`.
+#[inline(always)]
+fn syr_lower_body(d: f64, v: &[f64], m: &mut DMatrix<f64>) {
+    let n = m.nrows();
+    let a = m.as_mut_slice();
+    for c in 0..n {
+        let f = d * v[c];
+        if f != 0.0 {
+            axpy(f, &v[c..n], &mut a[c * n + c..(c + 1) * n]);
+        }
+    }
+}
+
+/// Generates, for each kernel body, the public kernel that runs it compiled for AVX2 and FMA
+/// where the processor has them (detected at run time; the detection is cached and does not
+/// allocate), and for the baseline target elsewhere. The kernels are the same code: the
+/// compiler vectorizes the column loops four doubles wide instead of two.
+macro_rules! dispatch {
+    ($(#[$doc:meta])* $name:ident, $avx:ident, $body:ident, ($($arg:ident: $ty:ty),*) $(-> $ret:ty)?) => {
+        $(#[$doc])*
+        pub fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+                {
+                    // SAFETY: the processor supports the features the function is compiled for.
+                    return unsafe { $avx($($arg),*) };
+                }
+            }
+            $body($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        fn $avx($($arg: $ty),*) $(-> $ret)? {
+            $body($($arg),*)
+        }
+    };
+}
+
+dispatch!(
+    /// `C = A[r0.., r0..] B`: the product with the trailing square block of `A` from row and
+    /// column `r0` (the `P_{k+1}` of a partial factor).
+    gemm_nn_block, gemm_nn_block_avx2, gemm_nn_block_body,
+    (a: &DMatrix<f64>, r0: usize, b: &DMatrix<f64>, c: &mut DMatrix<f64>)
+);
+dispatch!(
+    /// The lower triangle of `C += A B` (`A` is `n × p`, `B` is `p × n`, `C` is `n × n`), for a
+    /// product known to be symmetric: the entries `i ≥ j` are exact, a few above the diagonal
+    /// are overwritten with partial sums (the recursion never reads them).
+    gemm_nn_lower_add, gemm_nn_lower_add_avx2, gemm_nn_lower_add_body,
+    (a: &DMatrix<f64>, b: &DMatrix<f64>, c: &mut DMatrix<f64>)
+);
+dispatch!(
+    /// Factorizes the first `ncols` columns of the symmetric `M` (lower triangle) in place:
+    ///
+    /// ```text
+    /// M = [M11 M12; M21 M22] = [L11 0; L21 I] [I 0; 0 M22 − L21 L21ᵀ] [L11ᵀ L21ᵀ; 0 I]
+    /// ```
+    ///
+    /// so that `L11` (lower, `ncols × ncols`) and `L21` replace `M11`, `M21`, and the lower
+    /// triangle of `M22` becomes the Schur complement `M22 − L21 L21ᵀ`. With `ncols = n` this is
+    /// a full Cholesky factorization. Returns `false`, leaving `M` partly factorized, when a pivot
+    /// is not positive (or not finite): `M11` is not positive definite.
+    cholesky_partial, cholesky_partial_avx2, cholesky_partial_body,
+    (m: &mut DMatrix<f64>, ncols: usize) -> bool
+);
+dispatch!(
+    /// `y += α A x` for a block of `A`: the columns `c0..c0 + x.len()`, rows
+    /// `r0..r0 + y.len()`.
+    gemv_block, gemv_block_avx2, gemv_block_body,
+    (alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64], y: &mut [f64])
+);
+dispatch!(
+    /// `y += α Aᵀ x` for a block of `A`: rows `r0..r0 + x.len()`, columns `c0..c0 + y.len()`.
+    gemv_t_block, gemv_t_block_avx2, gemv_t_block_body,
+    (alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64], y: &mut [f64])
+);
+dispatch!(
+    /// The lower triangle of `M += d v vᵀ` (a general row's barrier term).
+    syr_lower, syr_lower_avx2, syr_lower_body,
+    (d: f64, v: &[f64], m: &mut DMatrix<f64>)
+);

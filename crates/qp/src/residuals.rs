@@ -64,6 +64,7 @@ impl Workspace {
             st.g.rows_mut(nu, nx).copy_from(&data.q);
             st.ba.columns_mut(0, nu).copy_from(&data.b);
             st.ba.columns_mut(nu, nx).copy_from(&data.a);
+            st.ba.transpose_to(&mut st.bat);
             st.b_off.copy_from(&data.b_off);
             for r in 0..st.ng {
                 for j in 0..nu {

@@ -22,8 +22,8 @@
 //! `Δu_{k+1} = −L⁻ᵀ (y_{k+1} + L21ᵀ Δx_{k+1})`, `Δπ_k = P_{k+1} Δx_{k+1} + p_{k+1}`.
 
 use crate::linalg::{
-    cholesky_partial, gemm_nn_block, gemm_tn_lower_add, gemv_block, gemv_t_block, solve_lower, solve_lower_t,
-    symmetrize_trailing,
+    cholesky_partial, gemm_nn_block, gemm_nn_lower_add, gemv_block, gemv_t_block, solve_lower, solve_lower_t,
+    symmetrize_trailing, syr_lower,
 };
 use crate::residuals::add_constraint_transpose;
 use crate::workspace::Workspace;
@@ -48,22 +48,13 @@ impl Workspace {
             for r in 0..st.ng {
                 let d = st.dd[st.nb + r];
                 if d != 0.0 {
-                    let nv = st.nv;
-                    let col = st.dct.column(r);
-                    for c in 0..nv {
-                        let f = d * col[c];
-                        if f != 0.0 {
-                            for i in c..nv {
-                                st.m[(i, c)] += f * col[i];
-                            }
-                        }
-                    }
+                    syr_lower(d, st.dct.column(r).as_slice(), &mut st.m);
                 }
             }
             if let Some(nx) = next {
                 // P_{k+1} is the trailing block of the next stage's factor.
                 gemm_nn_block(&nx.m, nx.nu, &st.ba, &mut st.pba);
-                gemm_tn_lower_add(&st.ba, &st.pba, &mut st.m);
+                gemm_nn_lower_add(&st.bat, &st.pba, &mut st.m);
             }
             let ncols = if k == 0 { st.nv } else { st.nu };
             if !cholesky_partial(&mut st.m, ncols) {

@@ -36,6 +36,8 @@ pub(crate) struct StageWork {
     pub rsq: DMatrix<f64>,
     pub g: DVector<f64>,
     pub ba: DMatrix<f64>,
+    /// `BA_kᵀ`, for the product `BAᵀ (P BA)` as a column-major `A B`.
+    pub bat: DMatrix<f64>,
     pub b_off: DVector<f64>,
     pub dct: DMatrix<f64>,
     pub lb: DVector<f64>,
@@ -155,6 +157,7 @@ impl Workspace {
                     rsq: DMatrix::zeros(nv, nv),
                     g: v(nv),
                     ba: DMatrix::zeros(nx1, nv),
+                    bat: DMatrix::zeros(nv, nx1),
                     b_off: v(nx1),
                     dct: DMatrix::zeros(nv, ng),
                     lb: v(nc),

@@ -33,12 +33,18 @@ const DECAY: f64 = 0.03;
 const WRIST_REACH: f64 = 0.25;
 
 /// The decomposed OCP's QP with `spheres` obstacles (1..=3) near the path, linearised on the
-/// motion `q(τ) = q0 + τ v` (the seed varies the start and the speed a little).
+/// motion `q(τ) = q0 + τ v` (the seed varies the start and the speed a little), on the default
+/// grid (N = 15).
 pub fn decomposed_qp(spheres: usize, seed: u64) -> OcpQp {
+    decomposed_qp_grid(spheres, FINE, TAIL, seed)
+}
+
+/// As [`decomposed_qp`] on a grid of `fine` intervals of 10 ms and `tail` of 100 ms.
+pub fn decomposed_qp_grid(spheres: usize, fine: usize, tail: usize, seed: u64) -> OcpQp {
     let robot = Robot::staubli_tx2_90();
     let lim = robot.limits();
-    let n = FINE + TAIL;
-    let h: Vec<f64> = (0..n).map(|k| if k < FINE { DT } else { TAIL_DT }).collect();
+    let n = fine + tail;
+    let h: Vec<f64> = (0..n).map(|k| if k < fine { DT } else { TAIL_DT }).collect();
     let wiggle = (seed % 97) as f64 / 97.0 - 0.5;
     let q0 = Vector3::new(0.3 + 0.2 * wiggle, 0.2, 1.4);
     let v = Vector3::new(0.6, -0.4 + 0.2 * wiggle, 0.5);
