@@ -55,6 +55,7 @@ fn gemm_core(
     n: usize,
     c: &mut [f64],
     ldc: usize,
+    alpha: f64,
     accumulate: bool,
     lower: bool,
 ) {
@@ -76,12 +77,15 @@ fn gemm_core(
             }
             let cv = &mut cj[i0..i0 + 4];
             if accumulate {
-                cv[0] += acc[0];
-                cv[1] += acc[1];
-                cv[2] += acc[2];
-                cv[3] += acc[3];
+                cv[0] += alpha * acc[0];
+                cv[1] += alpha * acc[1];
+                cv[2] += alpha * acc[2];
+                cv[3] += alpha * acc[3];
             } else {
-                cv.copy_from_slice(&acc);
+                cv[0] = alpha * acc[0];
+                cv[1] = alpha * acc[1];
+                cv[2] = alpha * acc[2];
+                cv[3] = alpha * acc[3];
             }
             i0 += 4;
         }
@@ -91,9 +95,9 @@ fn gemm_core(
                 acc += a[a0 + i + l * lda] * blj;
             }
             if accumulate {
-                cj[i] += acc;
+                cj[i] += alpha * acc;
             } else {
-                cj[i] = acc;
+                cj[i] = alpha * acc;
             }
         }
     }
@@ -118,6 +122,7 @@ fn gemm_nn_block_body(a: &DMatrix<f64>, r0: usize, b: &DMatrix<f64>, c: &mut DMa
         n,
         c.as_mut_slice(),
         m,
+        1.0,
         false,
         false,
     );
@@ -140,6 +145,7 @@ fn gemm_nn_lower_add_body(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &mut DMatrix<f6
         n,
         c.as_mut_slice(),
         n,
+        1.0,
         true,
         true,
     );
@@ -210,17 +216,26 @@ pub fn solve_lower_t(m: &DMatrix<f64>, k: usize, y: &mut [f64]) {
     }
 }
 
-/// The body of [`gemv_block`].
+/// The body of [`gemv_block`]: the product core with one column.
 #[inline(always)]
 fn gemv_block_body(alpha: f64, a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64], y: &mut [f64]) {
-    let m = a.nrows();
-    let s = a.as_slice();
-    for (l, xl) in x.iter().enumerate() {
-        if *xl != 0.0 {
-            let col = &s[(c0 + l) * m + r0..(c0 + l) * m + r0 + y.len()];
-            axpy(alpha * xl, col, y);
-        }
-    }
+    let lda = a.nrows();
+    let (m, k) = (y.len(), x.len());
+    gemm_core(
+        a.as_slice(),
+        lda,
+        c0 * lda + r0,
+        m,
+        k,
+        x,
+        k,
+        1,
+        y,
+        m,
+        alpha,
+        true,
+        false,
+    );
 }
 
 /// The body of [`gemv_t_block`].
