@@ -91,6 +91,11 @@ impl Row {
     }
 }
 
+fn header() {
+    println!("| row | samples | not solved | median [µs] | p99 [µs] | max [µs] | iterations (median) |");
+    println!("|---|---|---|---|---|---|---|");
+}
+
 fn ours(row: &mut Row, qp: &OcpQp, repeats: usize) {
     let mut ws = Workspace::new(qp.dims(), Settings::default()).expect("settings");
     let mut sol = Solution::new(qp.dims());
@@ -127,8 +132,7 @@ fn main() {
     let mut rows: Vec<Row> = Vec::new();
     let mut ratios = Vec::new();
     println!("## nmpc-qp on the decomposed OCP's QP (N = 15, nx = 12, nu = 3)\n");
-    println!("| row | samples | not solved | median [µs] | p99 [µs] | max [µs] | iterations (median) |");
-    println!("|---|---|---|---|---|---|---|");
+    header();
     for spheres in 1..=3 {
         let mut a = Row::new(format!("ours, {} soft rows", spheres + 1));
         let mut b = Row::new(format!("Clarabel, {} soft rows", spheres + 1));
@@ -149,8 +153,7 @@ fn main() {
 
     // Warm starts along a sequence of QPs (each the next linearisation).
     println!("\n## Warm starts (decomposed QP, 3 soft rows, each QP started from the previous one's solution)\n");
-    println!("| start | samples | not solved | median [µs] | p99 [µs] | max [µs] | iterations (median) |");
-    println!("|---|---|---|---|---|---|---|");
+    header();
     let mut warm_rows = Vec::new();
     for warm in [WarmStart::None, WarmStart::Primal, WarmStart::PrimalDual] {
         let mut row = Row::new(format!("{warm:?}"));
@@ -185,8 +188,7 @@ fn main() {
     let nxs: &[usize] = if q { &[3, 12] } else { &[3, 6, 12, 18, 25] };
     let (sseeds, srep) = if q { (5, 2) } else { (20, 10) };
     println!("\n## Scaling with the horizon N (decomposed structure, 3 soft rows, 10 ms grid)\n");
-    println!("| row | samples | not solved | median [µs] | p99 [µs] | max [µs] | iterations (median) |");
-    println!("|---|---|---|---|---|---|---|");
+    header();
     let mut by_n = Vec::new();
     let mut curve_ours = Vec::new();
     let mut curve_iter = Vec::new();
@@ -216,8 +218,7 @@ fn main() {
     println!("\nt(N = 100) / t(N = 10) by median: {linear:.2} (target ≤ 12)");
 
     println!("\n## Scaling with the state size nx (random OCP-QPs, N = 15, nu = 3, 6 general rows)\n");
-    println!("| row | samples | not solved | median [µs] | p99 [µs] | max [µs] | iterations (median) |");
-    println!("|---|---|---|---|---|---|---|");
+    header();
     let mut by_nx = Vec::new();
     let mut nx_ours = Vec::new();
     let mut nx_cl = Vec::new();

@@ -96,7 +96,7 @@ pub fn solve_until(ws: &mut Workspace, qp: &OcpQp, sol: &mut Solution, deadline:
         ws.recover();
         if ws.n_ineq > 0 && norms.mu > 0.0 {
             let a_aff = ws.max_step();
-            let mu_aff = ws.mu_after(a_aff, a_aff);
+            let mu_aff = ws.mu_after(a_aff);
             let sigma = (mu_aff / norms.mu).clamp(0.0, 1.0).powi(3);
             // Corrector, on the same factorization.
             // The centring target never falls below a tenth of the complementarity tolerance:

@@ -186,45 +186,24 @@ impl Workspace {
         a
     }
 
-    /// `μ` after a primal step `ap` and a dual step `ad` along the step buffers.
-    pub(crate) fn mu_after(&self, ap: f64, ad: f64) -> f64 {
+    /// `μ` after a step of length `alpha` along the step buffers.
+    pub(crate) fn mu_after(&self, alpha: f64) -> f64 {
         if self.n_ineq == 0 {
             return 0.0;
         }
-        let pair = |x: &[f64], dx: &[f64], y: &[f64], dy: &[f64]| -> f64 {
-            x.iter()
-                .zip(dx)
-                .zip(y.iter().zip(dy))
-                .map(|((x, dx), (y, dy))| (x + ap * dx) * (y + ad * dy))
-                .sum()
-        };
         let mut s = 0.0;
         for st in &self.stages {
             // Inactive sides hold λ = 0 with zero steps, so they add nothing.
-            s += pair(
-                st.t_l.as_slice(),
-                st.dt_l.as_slice(),
-                st.lam_l.as_slice(),
-                st.dlam_l.as_slice(),
-            );
-            s += pair(
-                st.t_u.as_slice(),
-                st.dt_u.as_slice(),
-                st.lam_u.as_slice(),
-                st.dlam_u.as_slice(),
-            );
-            s += pair(
-                st.sl.as_slice(),
-                st.dsl.as_slice(),
-                st.lam_sl.as_slice(),
-                st.dlam_sl.as_slice(),
-            );
-            s += pair(
-                st.su.as_slice(),
-                st.dsu.as_slice(),
-                st.lam_su.as_slice(),
-                st.dlam_su.as_slice(),
-            );
+            for (x, dx, y, dy) in [
+                (&st.t_l, &st.dt_l, &st.lam_l, &st.dlam_l),
+                (&st.t_u, &st.dt_u, &st.lam_u, &st.dlam_u),
+                (&st.sl, &st.dsl, &st.lam_sl, &st.dlam_sl),
+                (&st.su, &st.dsu, &st.lam_su, &st.dlam_su),
+            ] {
+                for i in 0..x.len() {
+                    s += (x[i] + alpha * dx[i]) * (y[i] + alpha * dy[i]);
+                }
+            }
         }
         s / self.n_ineq as f64
     }

@@ -5,20 +5,9 @@
 mod common;
 
 use clarabel::solver::SolverStatus;
-use common::{Shape, clarabel_optimum, decomposed::decomposed_qp, primal_distance, random_qp};
-use nmpc_qp::{OcpQp, Settings, Solution, Status, Workspace, kkt_residuals, solve};
+use common::{Shape, clarabel_optimum, decomposed::decomposed_qp, primal_distance, random_qp, tight};
+use nmpc_qp::{OcpQp, Solution, Status, Workspace, kkt_residuals, solve};
 use proptest::prelude::*;
-
-fn tight() -> Settings {
-    Settings {
-        tol_stat: 1e-10,
-        tol_eq: 1e-10,
-        tol_ineq: 1e-10,
-        tol_comp: 1e-10,
-        max_iter: 100,
-        ..Settings::default()
-    }
-}
 
 /// Solves `qp` with ours and with Clarabel and returns (relative objective gap, primal
 /// distance, our KKT residual, our iterations).

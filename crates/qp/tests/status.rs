@@ -6,7 +6,7 @@ mod common;
 
 use std::time::Duration;
 
-use common::{Shape, clarabel_optimum, decomposed::decomposed_qp, random_qp};
+use common::{Shape, clarabel_optimum, decomposed::decomposed_qp, random_qp, tight};
 use nmpc_qp::{Dims, OcpQp, Settings, Solution, StageDims, Status, WarmStart, Workspace, kkt_residuals, solve};
 
 fn solved(qp: &OcpQp, settings: Settings) -> (Status, Workspace, Solution) {
@@ -226,14 +226,7 @@ fn exact_l1_penalties_keep_the_slacks_at_zero() {
                 ..s.clone()
             };
         }
-        let tight = Settings {
-            tol_stat: 1e-10,
-            tol_eq: 1e-10,
-            tol_ineq: 1e-10,
-            tol_comp: 1e-10,
-            ..Settings::default()
-        };
-        let (status, ws, ssol) = solved(&soft, tight);
+        let (status, ws, ssol) = solved(&soft, tight());
         assert_eq!(status, Status::Solved, "seed {seed}: {:?}", ws.info());
         let slack_max = ssol.sl.iter().chain(&ssol.su).fold(0.0f64, |m, v| m.max(v.amax()));
         assert!(slack_max < 1e-7, "seed {seed}: slack {slack_max:e}");

@@ -10,9 +10,21 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
 use nalgebra::{DMatrix, DVector};
 use nmpc_qp::sparse::{Csc, SparseQp};
-use nmpc_qp::{Dims, OcpQp, Solution, StageDims};
+use nmpc_qp::{Dims, OcpQp, Settings, Solution, StageDims};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
+
+/// The default settings with every tolerance at 1e-10, for comparisons with the oracle.
+pub fn tight() -> Settings {
+    Settings {
+        tol_stat: 1e-10,
+        tol_eq: 1e-10,
+        tol_ineq: 1e-10,
+        tol_comp: 1e-10,
+        max_iter: 100,
+        ..Settings::default()
+    }
+}
 
 /// The shape of a random QP.
 #[derive(Clone, Debug)]
