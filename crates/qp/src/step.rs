@@ -200,9 +200,11 @@ impl Workspace {
                 (&st.sl, &st.dsl, &st.lam_sl, &st.dlam_sl),
                 (&st.su, &st.dsu, &st.lam_su, &st.dlam_su),
             ] {
+                let mut pair = 0.0;
                 for i in 0..x.len() {
-                    s += (x[i] + alpha * dx[i]) * (y[i] + alpha * dy[i]);
+                    pair += (x[i] + alpha * dx[i]) * (y[i] + alpha * dy[i]);
                 }
+                s += pair;
             }
         }
         s / self.n_ineq as f64
