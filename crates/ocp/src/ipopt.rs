@@ -15,6 +15,8 @@
 //!   (3.11.9's `max_cpu_time` accumulates across re-solves and measures CPU time);
 //! * solves are serialised process-wide by [`SOLVER_LOCK`]: MUMPS in 3.11.9 is not safe to call
 //!   from two threads at once;
+//! * no options file is read (`option_file_name` is empty): a stray `ipopt.opt` in the working
+//!   directory would otherwise steer every solve;
 //! * primal and dual warm-start buffers are sized once; a solve copies into them and allocates
 //!   nothing on the Rust side (IPOPT and MUMPS allocate internally; that is outside our reach).
 
@@ -250,6 +252,10 @@ impl<P: Nlp> Solver<P> {
         let mut solver = Self { raw, shared, warm_keys };
         solver.set_option("sb", &OptionValue::Str("yes".into()))?;
         solver.set_option("print_level", &OptionValue::Int(0))?;
+        // The shim's first solve calls `IpoptApplication::Initialize()`, which reads the file
+        // named here (default: `ipopt.opt` in the working directory). An integrator's working
+        // directory is not ours to read: no options file (tests/option_file.rs).
+        solver.set_option("option_file_name", &OptionValue::Str(String::new()))?;
         for (name, value) in options {
             solver.set_option(name, value)?;
         }
