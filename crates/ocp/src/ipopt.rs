@@ -404,6 +404,11 @@ impl<P: Nlp> Solver<P> {
 
 impl<P: Nlp> Drop for Solver<P> {
     fn drop(&mut self) {
+        // Freeing the problem tears down its MUMPS instance, which is no more thread-safe than a
+        // solve: under the same lock (another thread may be solving).
+        let _guard = SOLVER_LOCK
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         // SAFETY: `raw` was created by `cnlp_create_problem` and is freed once.
         unsafe { sys::cnlp_free_problem(self.raw) };
     }
@@ -805,6 +810,28 @@ mod tests {
         let r = s.solve(Some(Instant::now()));
         assert_eq!(r.status, SolveStatus::DeadlineHit);
         assert_eq!(r.iterations, 0);
+    }
+
+    #[test]
+    fn dropping_a_solver_waits_for_the_solver_lock() {
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let mut s = solver(false);
+        assert_eq!(s.solve(None).status, SolveStatus::Converged);
+        let dropped = Arc::new(AtomicBool::new(false));
+        let guard = SOLVER_LOCK
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let flag = Arc::clone(&dropped);
+        let h = std::thread::spawn(move || {
+            drop(s);
+            flag.store(true, Ordering::SeqCst);
+        });
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        assert!(!dropped.load(Ordering::SeqCst), "freed while another thread held the lock");
+        drop(guard);
+        h.join().unwrap();
+        assert!(dropped.load(Ordering::SeqCst));
     }
 
     #[test]
