@@ -225,6 +225,20 @@ fn a_panic_poisons_the_handle_until_reset() {
 }
 
 #[test]
+fn a_huge_finite_solve_deadline_is_no_deadline() {
+    // 1e20 s used to pass validation and then panic in `Instant` arithmetic on every solve,
+    // poisoning the handle (issue 17, item 4).
+    for mode in ["synchronous", "background"] {
+        let text = format!("mode = \"{mode}\"\n[controller]\nsolve_deadline = 1e20\n");
+        let mut ctl = Ctl::new(&text).unwrap();
+        let (commands, statuses) = paper_motion(&mut ctl, mode == "background");
+        assert!(statuses.iter().all(|s| *s == NMPC_OK), "{mode}: {statuses:?}");
+        let error = goal_error(&ctl, &commands[commands.len() - 1], GOAL);
+        assert!(error < 1e-3, "{mode}: final error {error} m");
+    }
+}
+
+#[test]
 fn configuration_errors_name_the_key() {
     let cases = [
         ("[ocp]\nintervalls = 3", "intervalls"),

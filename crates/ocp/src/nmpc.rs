@@ -729,12 +729,13 @@ pub(crate) fn failure_flag(status: SolveStatus) -> u32 {
     }
 }
 
-/// The wall-clock deadline of a solve that starts now.
+/// The wall-clock deadline of a solve that starts now; none for an infinite budget, and none
+/// for a finite one beyond what the clock can represent (`1e20` s would panic in `Instant`
+/// arithmetic; it means "no deadline" in practice).
 pub(crate) fn deadline(settings: &ControllerSettings) -> Option<Instant> {
-    settings
-        .solve_deadline
-        .is_finite()
-        .then(|| Instant::now() + Duration::from_secs_f64(settings.solve_deadline))
+    Duration::try_from_secs_f64(settings.solve_deadline)
+        .ok()
+        .and_then(|d| Instant::now().checked_add(d))
 }
 
 /// The report of one step that commands `q` for time `t` against the `desired` tool pose.
@@ -766,5 +767,21 @@ pub(crate) fn step_info(
         orientation_error: orientation_error(&same_hemisphere(&desired.rotation, &pose.rotation), &pose.rotation)
             .norm(),
         flags,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_deadline_beyond_the_clock_is_no_deadline() {
+        let mut s = ControllerSettings::default();
+        assert!(deadline(&s).is_some());
+        for huge in [1e20, f64::MAX, f64::INFINITY] {
+            s.solve_deadline = huge;
+            assert!(s.validate().is_ok(), "{huge}");
+            assert!(deadline(&s).is_none(), "{huge}");
+        }
     }
 }
