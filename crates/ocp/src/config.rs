@@ -59,11 +59,11 @@ use crate::full::ControllerMode;
 use crate::nmpc::ControllerSettings;
 use crate::settings::OcpSettings;
 use nmpc_kinematics::{Robot, RobotSpec};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// How the C ABI runs the solver (the Rust [`crate::Controller`] is always synchronous).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ExecutionMode {
     /// The OCP is solved inside `step()` when the control horizon is due: deterministic, for

@@ -406,9 +406,7 @@ impl<P: Nlp> Drop for Solver<P> {
     fn drop(&mut self) {
         // Freeing the problem tears down its MUMPS instance, which is no more thread-safe than a
         // solve: under the same lock (another thread may be solving).
-        let _guard = SOLVER_LOCK
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let _guard = SOLVER_LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         // SAFETY: `raw` was created by `cnlp_create_problem` and is freed once.
         unsafe { sys::cnlp_free_problem(self.raw) };
     }
@@ -819,16 +817,17 @@ mod tests {
         let mut s = solver(false);
         assert_eq!(s.solve(None).status, SolveStatus::Converged);
         let dropped = Arc::new(AtomicBool::new(false));
-        let guard = SOLVER_LOCK
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let guard = SOLVER_LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         let flag = Arc::clone(&dropped);
         let h = std::thread::spawn(move || {
             drop(s);
             flag.store(true, Ordering::SeqCst);
         });
         std::thread::sleep(std::time::Duration::from_millis(200));
-        assert!(!dropped.load(Ordering::SeqCst), "freed while another thread held the lock");
+        assert!(
+            !dropped.load(Ordering::SeqCst),
+            "freed while another thread held the lock"
+        );
         drop(guard);
         h.join().unwrap();
         assert!(dropped.load(Ordering::SeqCst));

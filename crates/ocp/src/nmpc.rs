@@ -38,7 +38,7 @@ use crate::settings::OcpSettings;
 use nalgebra::{Isometry3, SVector, Vector3, Vector6};
 use nmpc_kinematics::{Robot, orientation_error, same_hemisphere, split};
 use nmpc_planner::Planner;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 
 /// Bits of [`StepInfo::flags`].
@@ -67,7 +67,7 @@ pub mod flags {
 ///
 /// In a configuration file ([`crate::config`]) the loop's own fields form the `[controller]`
 /// table, and `ocp` and `planner` are the top-level `[ocp]` and `[planner]` tables.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerSettings {
     /// The OCP (the `[ocp]` table).

@@ -2,10 +2,10 @@
 //! validated once when a problem is built.
 
 use crate::error::{Error, Result};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Which state the multiple-shooting OCP carries.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Formulation {
     /// The paper's (10d): states `x = [p_w^ζ, q_m]`, `ṗ = J_trans(q_m) u`, `q̇_m = u`, integrated
@@ -23,7 +23,7 @@ pub enum Formulation {
 /// per m² the position term would be ten orders of magnitude below the input term, and the arm
 /// would not move. So `μ_p = 1e4 mm⁻² = 1e10 m⁻²`, while `μ_u` stays `1e4 (rad/s)⁻²` and `μ_q̈`
 /// `1e2 (rad/s²)⁻²`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Weights {
     /// Weight of `uᵀu` (joint speeds), `(rad/s)⁻²`.
@@ -45,7 +45,7 @@ impl Default for Weights {
 }
 
 /// Settings of one OCP.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OcpSettings {
     /// State representation; default [`Formulation::Differential`] (the paper's).
@@ -60,7 +60,7 @@ pub struct OcpSettings {
     /// acceleration and jerk limits): once the arm is far from its reference (after a detour)
     /// a short horizon accelerates towards it and cannot see that it must brake in time, and it
     /// overshoots. A coarse tail lets the prediction see the braking at a fraction of the cost
-    /// of a fine grid all the way. Default 0 (the paper's uniform grid).
+    /// of a fine grid all the way. Default 5 (0 is the paper's uniform grid).
     pub tail_intervals: usize,
     /// Length of a tail interval, s; at least `dt`. Default 0.1.
     pub tail_dt: f64,
@@ -91,7 +91,7 @@ pub struct OcpSettings {
     pub sphere_decay: f64,
     /// IPOPT `tol`. Default 1e-8 (the paper's).
     pub tol: f64,
-    /// IPOPT `max_iter`. Default 100.
+    /// IPOPT `max_iter`. Default 300 (100 missed the goal by 17 mm in one scene, `docs/ocp.md`).
     pub max_iter: u32,
 }
 

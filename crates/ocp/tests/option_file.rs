@@ -22,6 +22,15 @@ fn a_stray_ipopt_opt_in_the_working_directory_is_not_read() {
     let horizons = ((T0 + 0.5) / c.settings().control_horizon).round() as usize;
     let _ = std::fs::remove_dir_all(&dir);
     // With the file read, every solve stops after one iteration and none is adopted.
-    assert!(most > 1, "no solve took more than one iteration: {}", solve_stats(&cycles));
-    assert_eq!(adopted, horizons, "one adopted solve per control horizon: {}", solve_stats(&cycles));
+    assert!(
+        most > 1,
+        "no solve took more than one iteration: {}",
+        solve_stats(&cycles)
+    );
+    assert_eq!(
+        adopted,
+        horizons,
+        "one adopted solve per control horizon: {}",
+        solve_stats(&cycles)
+    );
 }

@@ -6,11 +6,11 @@
 //! trajectory to a moving end state can be built directly with [`crate::Trajectory::new`].
 
 use crate::error::{Error, Result};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Settings of [`crate::Planner`]. See each field for its default. Read from the `[planner]`
 /// table of a configuration file; missing keys keep their defaults, unknown keys are errors.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Settings {
     /// Sampling period `t_γ` of the jump check and of eq. (9), s. Default 0.01 (the paper's).

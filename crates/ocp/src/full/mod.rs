@@ -24,10 +24,10 @@ use crate::nmpc::{Controller, ControllerSettings, StepInfo};
 use crate::reference::{Reference, SampledTrajectory};
 use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_kinematics::Robot;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Which NMPC runs the robot.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ControllerMode {
     /// The paper's method: the OCP (10) for `q_m` and the orientation controller (13) for `q_o`
