@@ -89,6 +89,10 @@ typedef enum NmpcStatus {
   // `nmpc_controller_step` or `nmpc_controller_set_goal` before the first successful
   // `nmpc_controller_reset`: the controller does not know where the robot is.
   NMPC_ERR_NOT_RESET = 10,
+  // `nmpc_controller_reset` in background mode took effect, but the solver thread made no
+  // plan: its first solve failed, or none came within 5 s. `nmpc_controller_step` holds the
+  // arm still until a plan comes; `nmpc_controller_last_error` says which.
+  NMPC_NO_PLAN = 11,
 } NmpcStatus;
 
 // An opaque controller handle. Create with `nmpc_controller_new`, destroy with
@@ -212,7 +216,9 @@ const char *nmpc_controller_last_error(const struct NmpcController *ctl);
 // solver thread has made the first plan (one cold solve, a few ms; at most 5 s); call it before
 // the cycle runs.
 //
-// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, or q outside the bounds).
+// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, or q outside the bounds);
+// background mode: NMPC_NO_PLAN when the reset took effect but the first solve failed or no
+// plan came within 5 s (`step()` then holds the arm still until one comes).
 //
 // # Safety
 // `ctl` is NULL or a live handle used by no other thread; `q` is NULL or points to 6 doubles.

@@ -133,8 +133,8 @@ pub fn api_calls(data: &[u8]) {
                     t
                 };
                 let s = ctl.reset(t_reset, &q);
-                expect("reset", s, &[NMPC_OK, NMPC_ERR_INVALID_INPUT], &ctl);
-                if s == NMPC_OK {
+                expect("reset", s, &[NMPC_OK, NMPC_NO_PLAN, NMPC_ERR_INVALID_INPUT], &ctl);
+                if matches!(s, NMPC_OK | NMPC_NO_PLAN) {
                     check_limits(&limits, h, &q0, &stream).unwrap();
                     (q0, t, was_reset) = (q, t_reset, true);
                     stream.clear();

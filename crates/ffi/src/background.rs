@@ -227,11 +227,12 @@ impl Background {
     }
 
     /// At rest at `q` at time `t`; waits until the solver thread has made the first plan, or
-    /// failed to (at most 5 s; `step()` holds the arm still until a plan comes).
+    /// failed to (at most 5 s; `step()` holds the arm still until a plan comes). Returns whether
+    /// the plan exists: `false` after a failed first solve or the timeout.
     ///
     /// # Errors
     /// As [`CycleController::reset`]; [`Failure::Internal`] when the solver thread is gone.
-    pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<(), Failure> {
+    pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<bool, Failure> {
         self.cycle.reset(t, q).map_err(Failure::Ocp)?;
         self.cycle.renumber(self.shared.next_epoch());
         self.cycle.release();
@@ -247,15 +248,19 @@ impl Background {
             // The first plan, or the second solve reported since the call failed (the first
             // may have been running when the reset came): step() holds the arm still until a
             // plan comes.
-            if (plan.epoch() == epoch && plan.id() != 0) || plan.report_seq() > seq + 1 {
-                break;
+            if plan.epoch() == epoch && plan.id() != 0 {
+                return Ok(true);
+            }
+            if plan.report_seq() > seq + 1 {
+                return Ok(false);
             }
             if self.thread.as_ref().is_none_or(|t| t.is_finished()) {
                 return Err(Failure::Internal("the solver thread does not answer"));
             }
             std::thread::sleep(IDLE);
         }
-        Ok(())
+        let plan = self.plans.read();
+        Ok(plan.epoch() == epoch && plan.id() != 0)
     }
 
     /// A copy of the newest set-up with the next epoch, the replaced one dropped.

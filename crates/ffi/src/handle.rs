@@ -230,7 +230,7 @@ impl NmpcController {
         }));
         match result {
             Ok(Ok(status)) => {
-                if reset && status == NmpcStatus::NMPC_OK {
+                if reset && matches!(status, NmpcStatus::NMPC_OK | NmpcStatus::NMPC_NO_PLAN) {
                     self.poisoned = false;
                 }
                 status
@@ -261,13 +261,24 @@ impl NmpcController {
     ///
     /// # Errors
     /// As [`Controller::reset`].
-    pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<(), Fail> {
-        match &mut self.engine {
-            Engine::Synchronous(c) => c.reset(t, q)?,
+    pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<NmpcStatus, Fail> {
+        let planned = match &mut self.engine {
+            Engine::Synchronous(c) => {
+                c.reset(t, q)?;
+                true
+            }
             Engine::Background(b) => b.reset(t, q)?,
-        }
+        };
         self.was_reset = true;
-        Ok(())
+        if planned {
+            Ok(NmpcStatus::NMPC_OK)
+        } else {
+            self.note(format_args!(
+                "reset took effect, but the solver thread made no plan (its first solve failed or \
+                 none came within 5 s): step() holds the arm still until one comes"
+            ));
+            Ok(NmpcStatus::NMPC_NO_PLAN)
+        }
     }
 
     fn require_reset(&self) -> Result<(), Fail> {

@@ -323,7 +323,9 @@ unsafe fn with(
 /// solver thread has made the first plan (one cold solve, a few ms; at most 5 s); call it before
 /// the cycle runs.
 ///
-/// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, or q outside the bounds).
+/// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, or q outside the bounds);
+/// background mode: NMPC_NO_PLAN when the reset took effect but the first solve failed or no
+/// plan came within 5 s (`step()` then holds the arm still until one comes).
 ///
 /// # Safety
 /// `ctl` is NULL or a live handle used by no other thread; `q` is NULL or points to 6 doubles.
@@ -336,8 +338,7 @@ pub unsafe extern "C" fn nmpc_controller_reset(ctl: *mut NmpcController, t: f64,
             if !t.is_finite() || !finite(&q) {
                 return Err(not_finite("reset state"));
             }
-            c.reset(t, &Vector6::from(q))?;
-            Ok(NMPC_OK)
+            Ok(c.reset(t, &Vector6::from(q))?)
         })
     }
 }

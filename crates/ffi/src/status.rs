@@ -41,12 +41,16 @@ pub enum NmpcStatus {
     /// `nmpc_controller_step` or `nmpc_controller_set_goal` before the first successful
     /// `nmpc_controller_reset`: the controller does not know where the robot is.
     NMPC_ERR_NOT_RESET = 10,
+    /// `nmpc_controller_reset` in background mode took effect, but the solver thread made no
+    /// plan: its first solve failed, or none came within 5 s. `nmpc_controller_step` holds the
+    /// arm still until a plan comes; `nmpc_controller_last_error` says which.
+    NMPC_NO_PLAN = 11,
 }
 
 use NmpcStatus::*;
 
 /// Every status, in numeric order.
-pub(crate) const ALL: [NmpcStatus; 11] = [
+pub(crate) const ALL: [NmpcStatus; 12] = [
     NMPC_OK,
     NMPC_DEGRADED,
     NMPC_ERR_NULL,
@@ -58,6 +62,7 @@ pub(crate) const ALL: [NmpcStatus; 11] = [
     NMPC_ERR_PLANNER,
     NMPC_ERR_SOLVER,
     NMPC_ERR_NOT_RESET,
+    NMPC_NO_PLAN,
 ];
 
 impl NmpcStatus {
@@ -75,6 +80,7 @@ impl NmpcStatus {
             NMPC_ERR_PLANNER => c"no trajectory to the goal within the limits",
             NMPC_ERR_SOLVER => c"IPOPT refused the problem",
             NMPC_ERR_NOT_RESET => c"call nmpc_controller_reset first",
+            NMPC_NO_PLAN => c"reset took effect, but no plan yet: step() holds the arm still",
         }
     }
 

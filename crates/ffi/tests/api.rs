@@ -239,6 +239,27 @@ fn a_huge_finite_solve_deadline_is_no_deadline() {
 }
 
 #[test]
+fn a_reset_without_a_plan_says_so() {
+    // One IPOPT iteration cannot solve the first OCP: background reset used to return NMPC_OK
+    // after the failed first solve (or its 5 s timeout) with no plan (issue 17, item 9).
+    let text = "mode = \"background\"\n[controller]\nsolve_deadline = inf\n[ocp]\nmax_iter = 1\n";
+    let mut ctl = Ctl::new(text).unwrap();
+    let q0 = start_q();
+    assert_eq!(ctl.reset(0.0, &q0), NMPC_NO_PLAN, "{}", ctl.error());
+    assert!(ctl.error().contains("no plan"), "{}", ctl.error());
+    // The handle is reset: step() holds the arm still.
+    let (s, cmd, _) = ctl.step(0.0, &q0);
+    assert!(s.wrote_command(), "{s:?}");
+    assert!(cmd.iter().zip(&q0).all(|(a, b)| (a - b).abs() < 1e-12), "{cmd:?}");
+    // Synchronous mode solves in step(), not in reset.
+    let mut sync = Ctl::new(&text.replace("background", "synchronous")).unwrap();
+    assert_eq!(sync.reset(0.0, &q0), NMPC_OK);
+    // And a solvable set-up in background mode has its plan.
+    let mut ok = Ctl::new(&config("background")).unwrap();
+    assert_eq!(ok.reset(0.0, &q0), NMPC_OK, "{}", ok.error());
+}
+
+#[test]
 fn configuration_errors_name_the_key() {
     let cases = [
         ("[ocp]\nintervalls = 3", "intervalls"),
