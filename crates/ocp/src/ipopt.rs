@@ -766,6 +766,40 @@ mod tests {
         }
     }
 
+    /// min x⁴: Newton converges only linearly (x ← 2x/3), so tight tolerances take long.
+    struct Quartic;
+
+    impl Nlp for Quartic {
+        fn sizes(&self) -> Sizes {
+            Sizes {
+                variables: 1,
+                constraints: 0,
+                jacobian_nonzeros: 0,
+                hessian_nonzeros: 1,
+            }
+        }
+        fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], _: &mut [f64], _: &mut [f64]) {
+            x_l[0] = -INFINITY;
+            x_u[0] = INFINITY;
+        }
+        fn objective(&mut self, x: &[f64]) -> f64 {
+            x[0].powi(4)
+        }
+        fn gradient(&mut self, x: &[f64], g: &mut [f64]) {
+            g[0] = 4.0 * x[0].powi(3);
+        }
+        fn constraints(&mut self, _: &[f64], _: &mut [f64]) {}
+        fn jacobian_structure(&self, _: &mut [i32], _: &mut [i32]) {}
+        fn jacobian_values(&mut self, _: &[f64], _: &mut [f64]) {}
+        fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+            rows[0] = 0;
+            cols[0] = 0;
+        }
+        fn hessian_values(&mut self, x: &[f64], s: f64, _: &[f64], v: &mut [f64]) {
+            v[0] = s * 12.0 * x[0] * x[0];
+        }
+    }
+
     fn solver(panic_in_objective: bool) -> Solver<Hs071> {
         let mut s = Solver::new(Hs071 { panic_in_objective }, &[("tol", OptionValue::Num(1e-8))]).unwrap();
         s.point_mut().x.copy_from_slice(&[1.0, 5.0, 5.0, 1.0]);
@@ -831,6 +865,31 @@ mod tests {
         drop(guard);
         h.join().unwrap();
         assert!(dropped.load(Ordering::SeqCst));
+    }
+
+    #[test]
+    fn the_controller_options_accept_no_point_the_real_tolerances_reject() {
+        // A tolerance no iterate reaches on a problem Newton solves only linearly: with IPOPT's
+        // default acceptable tolerances it ends "acceptable" after 15 iterations at 1e-6; with
+        // the controller's options it runs into the iteration cap instead (issue 17, item 5).
+        let s = crate::OcpSettings {
+            tol: 1e-30,
+            max_iter: 60,
+            ..crate::OcpSettings::default()
+        };
+        let options = crate::solver_options(&s);
+        let mut plain = Solver::new(
+            Quartic,
+            &[("tol", OptionValue::Num(1e-30)), ("max_iter", OptionValue::Int(60))],
+        )
+        .unwrap();
+        plain.point_mut().x[0] = 1.0;
+        let r = plain.solve(None);
+        assert_eq!(r.status, SolveStatus::Acceptable, "IPOPT's defaults: {r:?}");
+        let mut ours = Solver::new(Quartic, &options).unwrap();
+        ours.point_mut().x[0] = 1.0;
+        let r = ours.solve(None);
+        assert_ne!(r.status, SolveStatus::Acceptable, "{r:?}");
     }
 
     #[test]

@@ -598,6 +598,16 @@ pub fn solver_options(s: &OcpSettings) -> Vec<(&'static str, OptionValue)> {
             "max_iter",
             OptionValue::Int(i32::try_from(s.max_iter).unwrap_or(i32::MAX)),
         ),
+        // IPOPT stops at "acceptable" points after 15 iterations within its acceptable
+        // tolerances (defaults 1e-6 overall, constraint violation 1e-2, complementarity 1e-2,
+        // dual infeasibility 1e10), and also returns one when restoration fails there. The
+        // controller adopts such a solve, so an acceptable point must meet the same tolerances
+        // as a converged one (`tol` and IPOPT's defaults `constr_viol_tol` 1e-4, `dual_inf_tol`
+        // 1, `compl_inf_tol` 1e-4): a sphere row violated by 1e-2 m² is not acceptable.
+        ("acceptable_tol", OptionValue::Num(s.tol)),
+        ("acceptable_constr_viol_tol", OptionValue::Num(1e-4)),
+        ("acceptable_dual_inf_tol", OptionValue::Num(1.0)),
+        ("acceptable_compl_inf_tol", OptionValue::Num(1e-4)),
         ("hessian_approximation", OptionValue::Str("exact".into())),
         ("nlp_scaling_method", OptionValue::Str("none".into())),
         // Warm starts: tight pushes keep the shifted point where it is; measured in the
