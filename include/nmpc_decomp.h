@@ -207,7 +207,7 @@ void nmpc_controller_free(struct NmpcController *ctl);
 // NULL (`ctl == NULL` gives a static message).
 //
 // # Safety
-// `ctl` is NULL or a live handle.
+// `ctl` is NULL or a live handle that no other thread is using during the call.
 const char *nmpc_controller_last_error(const struct NmpcController *ctl);
 
 // Puts the controller at rest at `q` (radians, inside the joint bounds) at time `t` (s):
@@ -308,13 +308,15 @@ enum NmpcStatus nmpc_controller_command(struct NmpcController *ctl, double *q);
 // Writes the robot cycle of the configuration (s) to `seconds`.
 //
 // # Safety
-// `ctl` is NULL or a live handle; `seconds` is NULL or valid for a write.
+// `ctl` is NULL or a live handle that no other thread is using during the call (not even a
+// `step`); `seconds` is NULL or valid for a write.
 enum NmpcStatus nmpc_controller_cycle(const struct NmpcController *ctl, double *seconds);
 
 // Writes the execution mode (`NMPC_MODE_*`) to `mode`.
 //
 // # Safety
-// `ctl` is NULL or a live handle; `mode` is NULL or valid for a write.
+// `ctl` is NULL or a live handle that no other thread is using during the call (not even a
+// `step`); `mode` is NULL or valid for a write.
 enum NmpcStatus nmpc_controller_mode(const struct NmpcController *ctl, NmpcMode *mode);
 
 // Writes how far the plans reach beyond the last command (s) to `seconds`: the time the arm can

@@ -293,7 +293,7 @@ pub unsafe extern "C" fn nmpc_controller_free(ctl: *mut NmpcController) {
 /// NULL (`ctl == NULL` gives a static message).
 ///
 /// # Safety
-/// `ctl` is NULL or a live handle.
+/// `ctl` is NULL or a live handle that no other thread is using during the call.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn nmpc_controller_last_error(ctl: *const NmpcController) -> *const c_char {
     // SAFETY: NULL or a live handle (caller).
@@ -523,7 +523,8 @@ pub unsafe extern "C" fn nmpc_controller_command(ctl: *mut NmpcController, q: *m
 /// Writes the robot cycle of the configuration (s) to `seconds`.
 ///
 /// # Safety
-/// `ctl` is NULL or a live handle; `seconds` is NULL or valid for a write.
+/// `ctl` is NULL or a live handle that no other thread is using during the call (not even a
+/// `step`); `seconds` is NULL or valid for a write.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn nmpc_controller_cycle(ctl: *const NmpcController, seconds: *mut f64) -> NmpcStatus {
     boundary(|| {
@@ -542,7 +543,8 @@ pub unsafe extern "C" fn nmpc_controller_cycle(ctl: *const NmpcController, secon
 /// Writes the execution mode (`NMPC_MODE_*`) to `mode`.
 ///
 /// # Safety
-/// `ctl` is NULL or a live handle; `mode` is NULL or valid for a write.
+/// `ctl` is NULL or a live handle that no other thread is using during the call (not even a
+/// `step`); `mode` is NULL or valid for a write.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn nmpc_controller_mode(ctl: *const NmpcController, mode: *mut NmpcMode) -> NmpcStatus {
     boundary(|| {
