@@ -503,6 +503,27 @@ pub(crate) fn cost_scale(settings: &crate::settings::OcpSettings) -> f64 {
     100.0 / (2.0 * settings.dt * reference * 0.01)
 }
 
+/// A panic injected into the next Jacobian evaluation of this thread's OCPs (unit tests only).
+#[cfg(test)]
+pub(crate) mod test_hooks {
+    use std::cell::Cell;
+
+    thread_local! {
+        static PANIC_NEXT: Cell<bool> = const { Cell::new(false) };
+    }
+
+    /// The next Jacobian evaluation on this thread panics.
+    pub fn panic_next() {
+        PANIC_NEXT.with(|p| p.set(true));
+    }
+
+    pub(crate) fn maybe_panic() {
+        if PANIC_NEXT.with(|p| p.replace(false)) {
+            panic!("injected panic in the Jacobian");
+        }
+    }
+}
+
 /// Implements [`crate::ipopt::Nlp`] for an OCP type with the fields and evaluation methods of [`Problem`]
 /// (`layout`, the recorded patterns and slots, `fill_bounds`, `objective_at`, `gradient_at`,
 /// `constraints_at`, `jacobian_into`, `hessian_into`, `cost_scale`): the decomposed and the full
@@ -546,16 +567,26 @@ macro_rules! impl_nlp {
 
             fn jacobian_values(&mut self, x: &[f64], values: &mut [f64]) {
                 values.fill(0.0);
+                // The slots are lent out of `self` for the evaluation and put back even when it
+                // panics (the callback boundary catches the panic; a lost pattern would fail
+                // every later solve, reset or not).
                 let slots = std::mem::take(&mut self.jacobian_slots);
-                self.jacobian_into(
-                    x,
-                    &mut $crate::derivatives::Sink::Values {
-                        slots: &slots,
-                        values,
-                        next: 0,
-                    },
-                );
+                let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    #[cfg(test)]
+                    $crate::derivatives::test_hooks::maybe_panic();
+                    self.jacobian_into(
+                        x,
+                        &mut $crate::derivatives::Sink::Values {
+                            slots: &slots,
+                            values,
+                            next: 0,
+                        },
+                    )
+                }));
                 self.jacobian_slots = slots;
+                if let Err(payload) = out {
+                    std::panic::resume_unwind(payload);
+                }
             }
 
             fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
@@ -569,17 +600,22 @@ macro_rules! impl_nlp {
                 values.fill(0.0);
                 let slots = std::mem::take(&mut self.hessian_slots);
                 let sigma = sigma * self.cost_scale();
-                self.hessian_into(
-                    x,
-                    sigma,
-                    lambda,
-                    &mut $crate::derivatives::Sink::Values {
-                        slots: &slots,
-                        values,
-                        next: 0,
-                    },
-                );
+                let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    self.hessian_into(
+                        x,
+                        sigma,
+                        lambda,
+                        &mut $crate::derivatives::Sink::Values {
+                            slots: &slots,
+                            values,
+                            next: 0,
+                        },
+                    );
+                }));
                 self.hessian_slots = slots;
+                if let Err(payload) = out {
+                    std::panic::resume_unwind(payload);
+                }
             }
         }
     };

@@ -331,6 +331,14 @@ impl<P: Nlp> Solver<P> {
         &mut self.shared.nlp
     }
 
+    /// The problem and the point at once (disjoint borrows): the problem writes the next
+    /// guess without the point being moved out of the solver, which a panic in between would
+    /// have left empty.
+    pub fn nlp_and_point_mut(&mut self) -> (&P, &mut Point) {
+        let shared = &mut *self.shared;
+        (&shared.nlp, &mut shared.point)
+    }
+
     /// The initial guess of the next solve; after a solve, its result.
     pub fn point(&self) -> &Point {
         &self.shared.point

@@ -532,9 +532,8 @@ impl SolveCore {
         let warm = match &self.good_point {
             Some(good) if self.failures < self.settings.max_failures => {
                 let shift = ((t - self.good_t0) / dt).round().max(0.0) as usize;
-                let mut target = std::mem::replace(self.solver.point_mut(), Point::empty());
-                self.solver.nlp().shift_point(good, &mut target, shift);
-                *self.solver.point_mut() = target;
+                let (nlp, target) = self.solver.nlp_and_point_mut();
+                nlp.shift_point(good, target, shift);
                 true
             }
             _ => false,
@@ -583,9 +582,8 @@ impl SolveCore {
 
     /// The initial guess from the reference, shifted to start at the current command.
     fn cold_guess(&mut self, reference: &Reference, t: f64, q0: &Vector3<f64>) {
-        let mut point = std::mem::replace(self.solver.point_mut(), Point::empty());
-        self.solver.nlp().cold_guess(reference, t, q0, &mut point);
-        *self.solver.point_mut() = point;
+        let (nlp, point) = self.solver.nlp_and_point_mut();
+        nlp.cold_guess(reference, t, q0, point);
     }
 }
 
@@ -783,6 +781,59 @@ pub(crate) fn step_info(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Translation3;
+
+    /// A controller at rest with a goal 10 cm away (no deadline: deterministic).
+    fn moving() -> (Controller, Vector6<f64>) {
+        let robot = Robot::staubli_tx2_90();
+        let q0 = Vector6::new(0.2, 0.3, 1.4, 0.1, 0.6, 0.0);
+        let start = robot.forward(&q0);
+        let goal = Translation3::new(0.1, 0.05, -0.05) * start;
+        let settings = ControllerSettings {
+            solve_deadline: f64::INFINITY,
+            ..ControllerSettings::default()
+        };
+        let mut c = Controller::new(robot, settings, &q0).expect("controller");
+        c.set_goal(&goal, 0.0, Some(1.0)).expect("goal");
+        (c, q0)
+    }
+
+    /// Steps from `t` for `n` cycles; returns the new time, the state, and the reports.
+    fn run(c: &mut Controller, t: f64, q: Vector6<f64>, n: usize) -> (f64, Vector6<f64>, Vec<StepInfo>) {
+        let h = c.settings().cycle;
+        let (mut t, mut q, mut infos) = (t, q, Vec::new());
+        for _ in 0..n {
+            let (cmd, info) = c.step(t, &q).expect("step");
+            infos.push(info);
+            q = cmd;
+            t += h;
+        }
+        (t, q, infos)
+    }
+
+    #[test]
+    fn a_panic_inside_a_solve_leaves_the_solver_whole() {
+        // The Jacobian's sparsity slots and the warm-start point were moved out of the problem
+        // for the evaluation; a panic in between left them empty, and every later solve failed,
+        // reset or not (issue 17, item 7).
+        let (mut c, q0) = moving();
+        let (t, q, infos) = run(&mut c, 0.0, q0, 20);
+        assert!(infos.iter().any(|i| i.solved), "solves before the panic");
+        crate::derivatives::test_hooks::panic_next();
+        let (t, q, infos) = run(&mut c, t, q, 10);
+        assert!(
+            infos.iter().any(|i| i.status == Some(SolveStatus::CallbackPanicked)),
+            "the injected panic stopped a solve"
+        );
+        let (t, q, infos) = run(&mut c, t, q, 40);
+        assert!(
+            infos.iter().filter(|i| i.solved).count() >= 3,
+            "solves adopted after the panic"
+        );
+        c.reset(t, &q).expect("reset");
+        let (_, _, infos) = run(&mut c, t, q, 20);
+        assert!(infos.iter().any(|i| i.solved));
+    }
 
     #[test]
     fn a_deadline_beyond_the_clock_is_no_deadline() {

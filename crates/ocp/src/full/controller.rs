@@ -241,9 +241,8 @@ impl FullController {
         let warm = match (&self.good_point, &self.solution) {
             (Some(good), Some(sol)) if self.failures < self.settings.max_failures => {
                 let shift = ((t - sol.t0) / dt).round().max(0.0) as usize;
-                let mut target = std::mem::replace(self.solver.point_mut(), Point::empty());
-                self.solver.nlp().shift_point(good, &mut target, shift);
-                *self.solver.point_mut() = target;
+                let (nlp, target) = self.solver.nlp_and_point_mut();
+                nlp.shift_point(good, target, shift);
                 true
             }
             _ => false,
@@ -285,8 +284,7 @@ impl FullController {
 
     /// The initial guess from the reference, shifted to start at the current command.
     fn cold_guess(&mut self, t: f64, q0: &Vector6<f64>) {
-        let mut point = std::mem::replace(self.solver.point_mut(), Point::empty());
-        self.solver.nlp().cold_guess(&self.reference, t, q0, &mut point);
-        *self.solver.point_mut() = point;
+        let (nlp, point) = self.solver.nlp_and_point_mut();
+        nlp.cold_guess(&self.reference, t, q0, point);
     }
 }
