@@ -32,6 +32,12 @@ fi
 
 echo "== install"
 bash ci/install.sh "$WORK/prefix"
+# The shipped library carries no test hook (feature fault-injection of nmpc-ffi).
+if nm "$WORK/prefix/lib/libnmpc_decomp.a" 2>/dev/null | grep -E "inject_panic|stall_solver|stall_next_solve" >/dev/null; then
+  echo "the installed libnmpc_decomp.a contains test hooks (built with fault-injection?)" >&2
+  exit 1
+fi
+echo "  no test hooks in the installed library"
 export PKG_CONFIG_PATH="$WORK/prefix/lib/pkgconfig"
 CFLAGS_NMPC=$(pkg-config --cflags nmpc_decomp)
 LIBS_NMPC="$(pkg-config --libs nmpc_decomp) -Wl,-rpath,$WORK/prefix/lib"

@@ -12,14 +12,17 @@ echo "== lock files are current (workspace and the excluded fuzz crate)"
 cargo metadata --locked --format-version 1 > /dev/null
 (cd fuzz && cargo metadata --locked --format-version 1 > /dev/null)
 
-echo "== cargo clippy"
+# The C ABI's test hooks (feature fault-injection) are linted and tested; the shipped library is
+# built without them (ci/install.sh) and ci/c-examples.sh checks that they are absent there.
+echo "== cargo clippy (without and with the test hooks)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
+cargo clippy --workspace --all-targets --locked --features nmpc-ffi/fault-injection -- -D warnings
 
 echo "== cargo doc"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 
 echo "== cargo test"
-cargo test --workspace --locked
+cargo test --workspace --locked --features nmpc-ffi/fault-injection
 
 echo "== C ABI: header, install, C/C++ examples under ASan+UBSan, real-time proof"
 bash ci/c-examples.sh

@@ -107,6 +107,7 @@ struct Shared {
     /// The solver thread caught a panic; cleared by a reset.
     faulted: AtomicBool,
     /// Test hook: the solver thread sleeps this long (µs) before its next solve.
+    #[cfg(feature = "fault-injection")]
     stall_us: AtomicU64,
 }
 
@@ -175,6 +176,7 @@ impl Background {
             epochs: AtomicU64::new(cycle.setup().epoch),
             stop: AtomicBool::new(false),
             faulted: AtomicBool::new(false),
+            #[cfg(feature = "fault-injection")]
             stall_us: AtomicU64::new(0),
         });
         let fine = settings.ocp.dt * settings.ocp.intervals as f64;
@@ -345,7 +347,9 @@ impl Background {
         (end - state.t).max(0.0)
     }
 
-    /// Test hook: the solver thread sleeps `seconds` before its next solve (a stalled solver).
+    /// Test hook: the solver thread sleeps `seconds` before its next solve (a stalled solver;
+    /// feature `fault-injection`).
+    #[cfg(feature = "fault-injection")]
     #[doc(hidden)]
     pub fn stall_next_solve(&self, seconds: f64) {
         self.shared.stall_us.store((seconds * 1e6) as u64, Ordering::Release);
@@ -570,9 +574,12 @@ impl Worker {
         let Some(start) = self.next_start() else {
             return false;
         };
-        let stall = self.shared.stall_us.swap(0, Ordering::AcqRel);
-        if stall > 0 {
-            std::thread::sleep(Duration::from_micros(stall));
+        #[cfg(feature = "fault-injection")]
+        {
+            let stall = self.shared.stall_us.swap(0, Ordering::AcqRel);
+            if stall > 0 {
+                std::thread::sleep(Duration::from_micros(stall));
+            }
         }
         let (solved, _) = self.controller.solve_from(&start, &mut self.work);
         if solved {

@@ -6,6 +6,7 @@ use crate::status::{NmpcStatus, runtime_status};
 use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_kinematics::Robot;
 use nmpc_ocp::{Config, Controller, ControllerMode, ExecutionMode, StepInfo, flags};
+#[cfg(feature = "fault-injection")]
 use std::cell::Cell;
 use std::ffi::{CStr, c_char};
 use std::fmt::{self, Write};
@@ -143,12 +144,14 @@ pub struct NmpcController {
     was_reset: bool,
 }
 
+#[cfg(feature = "fault-injection")]
 thread_local! {
     static PANIC_NEXT: Cell<bool> = const { Cell::new(false) };
 }
 
 /// Makes the next guarded call on this thread panic inside its boundary (for tests of the panic
-/// discipline; not part of the C API).
+/// discipline; not part of the C API; feature `fault-injection`).
+#[cfg(feature = "fault-injection")]
 #[doc(hidden)]
 pub fn inject_panic() {
     PANIC_NEXT.with(|p| p.set(true));
@@ -223,6 +226,7 @@ impl NmpcController {
             return NmpcStatus::NMPC_ERR_POISONED;
         }
         let result = catch_unwind(AssertUnwindSafe(|| {
+            #[cfg(feature = "fault-injection")]
             if PANIC_NEXT.with(|p| p.replace(false)) {
                 panic!("injected panic");
             }
@@ -347,7 +351,9 @@ impl NmpcController {
     }
 
     /// Background mode: the solver thread sleeps `seconds` before its next solve (for tests of
-    /// a stalled solver; not part of the C API). No effect in synchronous mode.
+    /// a stalled solver; not part of the C API; feature `fault-injection`). No effect in
+    /// synchronous mode.
+    #[cfg(feature = "fault-injection")]
     #[doc(hidden)]
     pub fn stall_solver(&self, seconds: f64) {
         if let Engine::Background(b) = &self.engine {

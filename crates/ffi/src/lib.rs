@@ -23,7 +23,9 @@ mod handle;
 pub mod status;
 pub mod types;
 
-pub use handle::{NmpcController, inject_panic};
+pub use handle::NmpcController;
+#[cfg(feature = "fault-injection")]
+pub use handle::inject_panic;
 pub use status::NmpcStatus;
 pub use types::{NmpcSphere, NmpcStepInfo};
 
@@ -338,7 +340,7 @@ pub unsafe extern "C" fn nmpc_controller_reset(ctl: *mut NmpcController, t: f64,
             if !t.is_finite() || !finite(&q) {
                 return Err(not_finite("reset state"));
             }
-            Ok(c.reset(t, &Vector6::from(q))?)
+            c.reset(t, &Vector6::from(q))
         })
     }
 }

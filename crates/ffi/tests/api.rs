@@ -208,6 +208,7 @@ fn non_finite_input_leaves_outputs_untouched() {
     }
 }
 
+#[cfg(feature = "fault-injection")]
 #[test]
 fn a_panic_poisons_the_handle_until_reset() {
     let mut ctl = Ctl::new(&config("synchronous")).unwrap();

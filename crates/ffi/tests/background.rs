@@ -139,6 +139,7 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon() 
     );
 }
 
+#[cfg(feature = "fault-injection")]
 #[test]
 fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal() {
     let _turn = real_time();
