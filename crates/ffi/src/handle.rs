@@ -90,13 +90,54 @@ enum Engine {
 pub struct Fail {
     /// The status returned.
     pub status: NmpcStatus,
-    /// The message.
-    pub message: String,
+    /// The message, formatted only into the handle's fixed buffer.
+    pub message: Detail,
+}
+
+/// The message of a failure. The variants the cycle can produce (a static text, a NULL or
+/// non-finite argument, a controller error) hold no heap data and are formatted straight into
+/// the handle's fixed buffer, so a cell that feeds NaN or NULL for a while does not hit the
+/// allocator in `step()` (`tests/error_paths.rs`). Set-up calls may carry a formatted `Text`.
+pub enum Detail {
+    /// A fixed text.
+    Static(&'static str),
+    /// `what` is NULL.
+    Null(&'static str),
+    /// `what` is not finite.
+    NotFinite(&'static str),
+    /// A controller error.
+    Ocp(nmpc_ocp::Error),
+    /// A formatted text (set-up paths only).
+    Text(String),
+}
+
+impl fmt::Display for Detail {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Static(s) => f.write_str(s),
+            Self::Null(what) => write!(f, "{what} is NULL"),
+            Self::NotFinite(what) => write!(f, "{what} is not finite (NaN or inf)"),
+            Self::Ocp(e) => write!(f, "{e}"),
+            Self::Text(s) => f.write_str(s),
+        }
+    }
+}
+
+impl From<&'static str> for Detail {
+    fn from(s: &'static str) -> Self {
+        Self::Static(s)
+    }
+}
+
+impl From<String> for Detail {
+    fn from(s: String) -> Self {
+        Self::Text(s)
+    }
 }
 
 impl Fail {
-    /// A failure with a fixed message.
-    pub fn new(status: NmpcStatus, message: impl Into<String>) -> Self {
+    /// A failure with a message.
+    pub fn new(status: NmpcStatus, message: impl Into<Detail>) -> Self {
         Self {
             status,
             message: message.into(),
@@ -106,7 +147,7 @@ impl Fail {
 
 impl From<nmpc_ocp::Error> for Fail {
     fn from(e: nmpc_ocp::Error) -> Self {
-        Self::new(runtime_status(&e), e.to_string())
+        Self::new(runtime_status(&e), Detail::Ocp(e))
     }
 }
 

@@ -29,7 +29,7 @@ pub use handle::inject_panic;
 pub use status::NmpcStatus;
 pub use types::{NmpcSphere, NmpcStepInfo};
 
-use handle::{Fail, degraded};
+use handle::{Detail, Fail, degraded};
 use nalgebra::{Matrix4, Vector6};
 use nmpc_kinematics::pose_from_matrix;
 use nmpc_ocp::{Config, ControllerMode, ExecutionMode, flags};
@@ -119,12 +119,12 @@ fn finite(values: &[f64]) -> bool {
     values.iter().all(|v| v.is_finite())
 }
 
-fn not_finite(what: &str) -> Fail {
-    Fail::new(NMPC_ERR_INVALID_INPUT, format!("{what} is not finite (NaN or inf)"))
+fn not_finite(what: &'static str) -> Fail {
+    Fail::new(NMPC_ERR_INVALID_INPUT, Detail::NotFinite(what))
 }
 
-fn null(what: &str) -> Fail {
-    Fail::new(NMPC_ERR_NULL, format!("{what} is NULL"))
+fn null(what: &'static str) -> Fail {
+    Fail::new(NMPC_ERR_NULL, Detail::Null(what))
 }
 
 /// Parses a configuration given as C text (NULL or "" = the paper's defaults).

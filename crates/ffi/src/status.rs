@@ -104,6 +104,7 @@ pub fn setup_status(e: &Error) -> NmpcStatus {
 pub fn runtime_status(e: &Error) -> NmpcStatus {
     match e {
         Error::NotFinite { .. }
+        | Error::TimeBeforeLastStep { .. }
         | Error::TooManyObstacles { .. }
         | Error::InvalidObstacle { .. }
         | Error::InvalidSettings { .. } => NMPC_ERR_INVALID_INPUT,

@@ -25,6 +25,15 @@ pub enum Error {
         /// Which input.
         what: &'static str,
     },
+    /// A step's time is earlier than the last step's. Carries no heap data: the cycle's error
+    /// paths do not allocate.
+    #[error("time {t} s is before the last step {last} s")]
+    TimeBeforeLastStep {
+        /// The step's time, s.
+        t: f64,
+        /// The last step's time, s.
+        last: f64,
+    },
     /// More obstacles than the problem has sphere slots.
     #[error("{given} obstacles, but the OCP was built with {slots} sphere slots (ocp.max_spheres)")]
     TooManyObstacles {

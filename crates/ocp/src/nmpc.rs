@@ -701,10 +701,7 @@ pub(crate) fn check_step_input(t: f64, q_measured: &Vector6<f64>, last_time: f64
         return Err(Error::NotFinite { what: "step input" });
     }
     if t < last_time {
-        return Err(Error::InvalidSettings {
-            field: "t",
-            problem: format!("time {t} s is before the last step {last_time} s"),
-        });
+        return Err(Error::TimeBeforeLastStep { t, last: last_time });
     }
     Ok(())
 }
