@@ -131,6 +131,10 @@ pub struct Background {
     states: Input<StepSnapshot>,
     plans: Output<Plan>,
     slots: usize,
+    /// `controller.obstacle_tolerance`, m.
+    obstacle_tolerance: f64,
+    /// The OCP's prediction horizon, s.
+    horizon: f64,
     band_rows: bool,
 }
 
@@ -210,6 +214,8 @@ impl Background {
             states,
             plans,
             slots: settings.ocp.max_spheres,
+            obstacle_tolerance: settings.obstacle_tolerance,
+            horizon: settings.ocp.horizon(),
             band_rows: settings.ocp.height_band,
         })
     }
@@ -300,6 +306,15 @@ impl Background {
     /// # Errors
     /// As [`Controller::set_obstacles`].
     pub fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<(), Failure> {
+        // Re-sent obstacles within the tolerance are the same set-up: the plans in flight stay
+        // adoptable (a camera-fed cell re-sends them every cycle).
+        if self
+            .cycle
+            .newest_setup()
+            .same_obstacles(t, spheres, self.obstacle_tolerance, self.horizon)
+        {
+            return Ok(());
+        }
         let mut setup = self.next_setup();
         setup.set_obstacles(self.slots, t, spheres).map_err(Failure::Ocp)?;
         self.install(setup);

@@ -258,3 +258,48 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal() {
     assert!(error < 1e-3, "final error {error} m from the last goal");
     check_limits(Robot::staubli_tx2_90().limits(), H, &q0, &commands).unwrap();
 }
+
+#[test]
+fn obstacles_re_sent_every_cycle_do_not_starve_the_plans() {
+    // A camera-fed cell re-sends its obstacles every cycle: one fixed sphere beside the path and
+    // one moving at constant velocity, each re-sent with its centre where it is now. Every call
+    // used to make a new set-up, so no plan was ever adopted (1 in 1,000 cycles, issue 17,
+    // item 2). Within `controller.obstacle_tolerance` they are the same set-up.
+    let _turn = real_time();
+    let mut ctl = Ctl::new("mode = \"background\"\n").unwrap();
+    let q0 = start_q();
+    assert_eq!(ctl.reset(0.0, &q0), NMPC_OK, "{}", ctl.error());
+    assert_eq!(ctl.goal(&tool_down(GOAL), T0, DURATION), NMPC_OK, "{}", ctl.error());
+    let fixed = NmpcSphere {
+        center: [0.9, -0.6, 0.2],
+        velocity: [0.0; 3],
+        radius: 0.05,
+    };
+    let v = [0.0, 0.02, 0.0];
+    let moving_at = |t: f64| NmpcSphere {
+        center: [-0.6, -0.8 + v[1] * t, 0.3],
+        velocity: v,
+        radius: 0.05,
+    };
+    let start = Instant::now();
+    let mut q = q0;
+    let (mut adopted, mut stopping) = (0, 0);
+    for i in 0..750 {
+        pace(start, i);
+        let t = i as f64 * H;
+        assert_eq!(ctl.obstacles(t, &[fixed, moving_at(t)]), NMPC_OK, "{}", ctl.error());
+        let (s, cmd, info) = ctl.step(t, &q);
+        assert!(s.wrote_command(), "cycle {i}: {s:?}");
+        adopted += usize::from(info.solved != 0);
+        stopping += usize::from(info.flags & NMPC_FLAG_STOPPING != 0);
+        q = cmd;
+    }
+    let error = goal_error(&ctl, &q, GOAL);
+    println!(
+        "re-sent obstacles: {adopted} plans adopted in 750 cycles, {stopping} stopping cycles, final error {:.4} mm",
+        error * 1e3
+    );
+    // One plan per control horizon (40 ms = 10 cycles) when nothing starves them: 75.
+    assert!(adopted >= 60, "{adopted} plans adopted in 750 cycles");
+    assert!(error < 1e-3, "final error {error} m");
+}

@@ -107,6 +107,31 @@ impl Setup {
         replace_obstacles(&mut self.obstacles, slots, t, spheres)
     }
 
+    /// Whether `spheres` (centres valid at `t`) are the current obstacles to within `tolerance`
+    /// (m) over `horizon` (s): as many, in the same order, each with its centre predicted for
+    /// `t` and its radius within `tolerance`, and its velocity within `tolerance / horizon`, so
+    /// that the two predictions stay within about `tolerance` over the horizon. False for any
+    /// non-finite input (the call then goes on to refuse it).
+    pub fn same_obstacles(
+        &self,
+        t: f64,
+        spheres: &[(Vector3<f64>, Vector3<f64>, f64)],
+        tolerance: f64,
+        horizon: f64,
+    ) -> bool {
+        spheres.len() == self.obstacles.len()
+            && self
+                .obstacles
+                .iter()
+                .zip(spheres)
+                .all(|(old, (center, velocity, radius))| {
+                    let predicted = old.center + old.velocity * (t - old.time);
+                    (predicted - center).norm() <= tolerance
+                        && (old.radius - radius).abs() <= tolerance
+                        && (old.velocity - velocity).norm() * horizon <= tolerance
+                })
+    }
+
     /// Sets the height band of a problem with (`rows`) or without band rows.
     ///
     /// # Errors

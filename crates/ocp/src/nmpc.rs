@@ -89,6 +89,12 @@ pub struct ControllerSettings {
     pub max_failures: u32,
     /// Measured-vs-command deviation that raises [`flags::DEVIATION`], rad. Default 0.05.
     pub deviation_tolerance: f64,
+    /// Obstacles re-sent within this of the current ones are the same obstacles, m: their
+    /// centres predicted for the call's time, their radii, and their predictions over the
+    /// prediction horizon differ by less (a camera-fed cell re-sends them every cycle, and a
+    /// re-sent obstacle must not invalidate the plans in flight). A larger change is a new
+    /// set-up. With 0 only an exact re-send is the same. Default 0.005.
+    pub obstacle_tolerance: f64,
     /// Adds the reference's wrist-joint velocity to eq. (13) as a feed-forward,
     /// `q̇_o = q̇_o,ref + J_rotᵀ K ẽ`. Default true. The paper's law (false) is a pure
     /// proportional loop: while `{m}` turns at a few rad/s its orientation error lags by about
@@ -113,6 +119,7 @@ impl Default for ControllerSettings {
             solve_deadline: 0.030,
             max_failures: 3,
             deviation_tolerance: 0.05,
+            obstacle_tolerance: 0.005,
             orientation_feedforward: true,
             orientation_braking: 0.5,
         }
@@ -161,6 +168,12 @@ impl ControllerSettings {
         }
         if !(self.orientation_braking.is_finite() && (0.0..=1.0).contains(&self.orientation_braking)) {
             return bad("controller.orientation_braking", "must be in [0, 1]".into());
+        }
+        if !(self.obstacle_tolerance.is_finite() && self.obstacle_tolerance >= 0.0) {
+            return bad(
+                "controller.obstacle_tolerance",
+                "must be finite and non-negative".into(),
+            );
         }
         if !positive(self.deviation_tolerance) {
             return bad("controller.deviation_tolerance", "must be positive".into());
@@ -425,7 +438,15 @@ impl Controller {
     /// [`Error::TooManyObstacles`], [`Error::NotFinite`], [`Error::InvalidObstacle`]; the set is
     /// unchanged then.
     pub fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<()> {
-        let slots = self.core.settings.ocp.max_spheres;
+        let s = &self.core.settings;
+        if self
+            .cycle
+            .setup()
+            .same_obstacles(t, spheres, s.obstacle_tolerance, s.ocp.horizon())
+        {
+            return Ok(());
+        }
+        let slots = s.ocp.max_spheres;
         self.cycle.setup_mut().set_obstacles(slots, t, spheres)?;
         self.next_epoch();
         Ok(())
@@ -830,6 +851,41 @@ mod tests {
         c.reset(t, &q).expect("reset");
         let (_, _, infos) = run(&mut c, t, q, 20);
         assert!(infos.iter().any(|i| i.solved));
+    }
+
+    #[test]
+    fn re_sent_obstacles_within_the_tolerance_are_the_same_set_up() {
+        let (mut c, _) = moving();
+        let v = Vector3::new(0.0, 0.1, 0.0);
+        let sphere = |t: f64, dx: f64| (Vector3::new(0.5 + dx, 0.1 * t, 0.2), v, 0.05);
+        c.set_obstacles(0.0, &[sphere(0.0, 0.0)]).expect("obstacles");
+        let epoch = c.cycle.setup().epoch;
+        // The same sphere re-sent where its prediction puts it: the same set-up.
+        c.set_obstacles(0.0, &[sphere(0.0, 0.0)]).expect("obstacles");
+        c.set_obstacles(0.5, &[sphere(0.5, 0.0)]).expect("obstacles");
+        c.set_obstacles(0.5, &[sphere(0.5, 0.004)]).expect("obstacles");
+        assert_eq!(c.cycle.setup().epoch, epoch);
+        // Moved by 1 cm, another radius, another velocity, one more or fewer: new set-ups.
+        c.set_obstacles(0.5, &[sphere(0.5, 0.01)]).expect("obstacles");
+        assert_eq!(c.cycle.setup().epoch, epoch + 1);
+        let (p, _, _) = sphere(0.5, 0.01);
+        c.set_obstacles(0.5, &[(p, v, 0.06)]).expect("obstacles");
+        assert_eq!(c.cycle.setup().epoch, epoch + 2);
+        c.set_obstacles(0.5, &[(p, v * 2.0, 0.06)]).expect("obstacles");
+        assert_eq!(c.cycle.setup().epoch, epoch + 3);
+        c.set_obstacles(0.5, &[]).expect("obstacles");
+        assert_eq!(c.cycle.setup().epoch, epoch + 4);
+        // Refused input is still refused, and changes nothing.
+        let bad = (Vector3::new(f64::NAN, 0.0, 0.0), v, 0.05);
+        assert!(c.set_obstacles(0.5, &[bad]).is_err());
+        assert_eq!(c.cycle.setup().epoch, epoch + 4);
+        // With a tolerance of 0 only an exact re-send is the same.
+        c.core.settings.obstacle_tolerance = 0.0;
+        c.set_obstacles(0.5, &[sphere(0.5, 0.0)]).expect("obstacles");
+        c.set_obstacles(0.5, &[sphere(0.5, 0.0)]).expect("obstacles");
+        assert_eq!(c.cycle.setup().epoch, epoch + 5);
+        c.set_obstacles(0.5, &[sphere(0.5, 1e-6)]).expect("obstacles");
+        assert_eq!(c.cycle.setup().epoch, epoch + 6);
     }
 
     #[test]

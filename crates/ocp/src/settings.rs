@@ -117,6 +117,11 @@ impl Default for OcpSettings {
 }
 
 impl OcpSettings {
+    /// The prediction horizon, s: `intervals dt + tail_intervals tail_dt`.
+    pub fn horizon(&self) -> f64 {
+        self.intervals as f64 * self.dt + self.tail_intervals as f64 * self.tail_dt
+    }
+
     /// Checks every field.
     ///
     /// # Errors
