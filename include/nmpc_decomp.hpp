@@ -67,7 +67,13 @@ class Controller {
     return *this;
   }
 
-  void reset(double t, const Joints &q) { check(nmpc_controller_reset(ctl_, t, q.data())); }
+  /* NMPC_NO_PLAN (background mode: the reset took effect, the first plan is still to come and
+   * step() holds the arm still) is returned, not thrown. */
+  NmpcStatus reset(double t, const Joints &q) {
+    const NmpcStatus s = nmpc_controller_reset(ctl_, t, q.data());
+    if (s != NMPC_NO_PLAN) check(s);
+    return s;
+  }
 
   /* duration <= 0: the shortest within the limits. */
   void set_goal(const Pose &pose, double t_start, double duration = 0.0) {

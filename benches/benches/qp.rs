@@ -155,7 +155,12 @@ fn main() {
     println!("\n## Warm starts (decomposed QP, 3 soft rows, each QP started from the previous one's solution)\n");
     header();
     let mut warm_rows = Vec::new();
-    for warm in [WarmStart::None, WarmStart::Primal, WarmStart::PrimalDual] {
+    for warm in [
+        WarmStart::None,
+        WarmStart::Primal,
+        WarmStart::Dual,
+        WarmStart::PrimalDual,
+    ] {
         let mut row = Row::new(format!("{warm:?}"));
         let mut prev = decomposed_qp(2, 0);
         let mut ws = Workspace::new(prev.dims(), Settings::default()).expect("settings");

@@ -1,6 +1,9 @@
-//! The stage kernels of the Riccati recursion at the decomposed OCP's sizes (nx = 12, nu = 3,
-//! nv = 15), hand-written (`nmpc_qp::linalg`) against nalgebra's in-place routines, which chose
-//! the kernels (`docs/qp.md`); and one whole solve of the decomposed QP, ours against Clarabel.
+//! criterion benchmarks of the QP solver: the stage kernels of the Riccati recursion at the
+//! decomposed OCP's sizes (nx = 12, nu = 3, nv = 15), hand-written (`nmpc_qp::linalg`) against
+//! nalgebra's in-place routines, which chose the kernels (`docs/qp.md`); and whole solves, ours
+//! against Clarabel on identical QPs: the decomposed QP, against the horizon N (5..100) and
+//! against the state size nx (3..25). The distributions (p99, statuses, warm starts) and the
+//! curves of `docs/benchmarks.md` come from `benches/benches/qp.rs`.
 //!
 //! `cargo bench -p nmpc-benches --bench qp_kernels`
 
@@ -70,5 +73,42 @@ fn whole(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, kernels, whole);
+fn sweeps(c: &mut Criterion) {
+    let mut g = c.benchmark_group("qp/horizon");
+    g.sample_size(20);
+    for n in [5, 10, 20, 50, 100] {
+        let qp = common::decomposed::decomposed_qp_grid(2, n, 0, 1);
+        let mut ws = Workspace::new(qp.dims(), Settings::default()).expect("settings");
+        let mut sol = Solution::new(qp.dims());
+        g.bench_function(format!("nmpc-qp N={n}"), |b| {
+            b.iter(|| solve(&mut ws, black_box(&qp), &mut sol))
+        });
+        let (mut solver, _) = common::clarabel_solver(&qp, 1e-8);
+        g.bench_function(format!("Clarabel N={n}"), |b| b.iter(|| solver.solve()));
+    }
+    g.finish();
+    let mut g = c.benchmark_group("qp/states");
+    g.sample_size(20);
+    for nx in [3, 6, 12, 18, 25] {
+        let shape = common::Shape {
+            n: 15,
+            nx: Some(nx),
+            nu: Some(3),
+            free_x0: false,
+            ng: 6,
+            ..common::Shape::default()
+        };
+        let qp = common::random_qp(&shape, 1);
+        let mut ws = Workspace::new(qp.dims(), Settings::default()).expect("settings");
+        let mut sol = Solution::new(qp.dims());
+        g.bench_function(format!("nmpc-qp nx={nx}"), |b| {
+            b.iter(|| solve(&mut ws, black_box(&qp), &mut sol))
+        });
+        let (mut solver, _) = common::clarabel_solver(&qp, 1e-8);
+        g.bench_function(format!("Clarabel nx={nx}"), |b| b.iter(|| solver.solve()));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, kernels, whole, sweeps);
 criterion_main!(benches);

@@ -68,7 +68,10 @@ int main(int argc, char **argv) {
 
   double h = 0.0;
   nmpc_controller_cycle(ctl, &h);
-  if ((s = nmpc_controller_reset(ctl, 0.0, q)) != NMPC_OK) return fail(ctl, "reset", s);
+  /* NMPC_NO_PLAN: the reset took effect; the first plan comes later, step() holds still. */
+  s = nmpc_controller_reset(ctl, 0.0, q);
+  if (s == NMPC_NO_PLAN) printf("reset: %s\n", nmpc_controller_last_error(ctl));
+  else if (s != NMPC_OK) return fail(ctl, "reset", s);
   if ((s = nmpc_controller_set_goal(ctl, goal, 0.5, 1.5)) != NMPC_OK) return fail(ctl, "set_goal", s);
 
   const int cycles = (int)lround(3.5 / h);

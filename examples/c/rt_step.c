@@ -139,7 +139,8 @@ int main(int argc, char **argv) {
       /* Untimed, may allocate (planner, mailbox): back at the start, at rest, then the motion. */
       memcpy(q, solutions, sizeof q);
       s = nmpc_controller_reset(ctl, t, q);
-      if (s == NMPC_OK) s = nmpc_controller_set_goal(ctl, goal, t + 0.1, 1.5);
+      /* NMPC_NO_PLAN: reset took effect, the first plan comes later (step() holds still). */
+      if (s == NMPC_OK || s == NMPC_NO_PLAN) s = nmpc_controller_set_goal(ctl, goal, t + 0.1, 1.5);
       if (s != NMPC_OK) {
         fprintf(stderr, "set_goal at %.3f s: %s (%s)\n", t, nmpc_status_str(s), nmpc_controller_last_error(ctl));
         return 1;

@@ -14,7 +14,7 @@ use std::ptr;
 /// Runs the paper's motion until 3.5 s; returns the commands and the statuses.
 fn paper_motion(ctl: &mut Ctl, background: bool) -> (Vec<[f64; 6]>, Vec<NmpcStatus>) {
     let q0 = start_q();
-    assert_eq!(ctl.reset(0.0, &q0), NMPC_OK, "{}", ctl.error());
+    assert_reset(ctl.reset(0.0, &q0), ctl);
     assert_eq!(ctl.goal(&tool_down(GOAL), T0, DURATION), NMPC_OK, "{}", ctl.error());
     let mut q = q0;
     let (mut commands, mut statuses) = (Vec::new(), Vec::new());
@@ -114,11 +114,11 @@ fn null_pointers_are_refused() {
         nmpc_controller_free(ptr::null_mut());
     }
     // Statuses have distinct static texts; an unknown value is defined.
-    for s in [NMPC_OK as i32, NMPC_ERR_NOT_RESET as i32, 11, -1, i32::MAX] {
+    for s in [NMPC_OK as i32, NMPC_NO_PLAN as i32, 12, -1, i32::MAX] {
         // SAFETY: static strings.
         let text = unsafe { CStr::from_ptr(nmpc_status_str(s)) }.to_str().unwrap();
         assert!(!text.is_empty());
-        if !(0..=10).contains(&s) {
+        if !(0..=11).contains(&s) {
             assert_eq!(text, "unknown status");
         }
     }

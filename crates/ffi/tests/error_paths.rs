@@ -38,7 +38,7 @@ fn step_error_paths_do_not_allocate() {
         expect(&ctl, "before reset", NMPC_ERR_NOT_RESET, "reset", || {
             step_raw(&ctl, 0.0, q0.as_ptr(), c)
         });
-        assert_eq!(ctl.reset(0.0, &q0), NMPC_OK, "{mode}");
+        assert_reset(ctl.reset(0.0, &q0), &ctl);
         let (s, _, _) = ctl.step(0.0, &q0);
         assert!(s.wrote_command(), "{mode}");
         expect(&ctl, "NULL q_measured", NMPC_ERR_NULL, "q_measured is NULL", || {

@@ -119,7 +119,8 @@ impl Setup {
         tolerance: f64,
         horizon: f64,
     ) -> bool {
-        spheres.len() == self.obstacles.len()
+        t.is_finite()
+            && spheres.len() == self.obstacles.len()
             && self
                 .obstacles
                 .iter()

@@ -875,9 +875,10 @@ mod tests {
         assert_eq!(c.cycle.setup().epoch, epoch + 3);
         c.set_obstacles(0.5, &[]).expect("obstacles");
         assert_eq!(c.cycle.setup().epoch, epoch + 4);
-        // Refused input is still refused, and changes nothing.
+        // Refused input is still refused, and changes nothing (an empty list at a NaN time too).
         let bad = (Vector3::new(f64::NAN, 0.0, 0.0), v, 0.05);
         assert!(c.set_obstacles(0.5, &[bad]).is_err());
+        assert!(c.set_obstacles(f64::NAN, &[]).is_err());
         assert_eq!(c.cycle.setup().epoch, epoch + 4);
         // With a tolerance of 0 only an exact re-send is the same.
         c.core.settings.obstacle_tolerance = 0.0;

@@ -154,23 +154,25 @@ fn solution_finite(sol: &Solution) -> bool {
 }
 
 impl Workspace {
-    /// The start: primal zero (cold) or from `sol`; slacks at least 1 and multipliers
-    /// `mu0 / slack`, or, for a primal-dual warm start, `sol`'s pushed `warm_min` off zero.
+    /// The start: the primal point zero (cold) or from `sol`, the multipliers `mu0 / slack` or
+    /// from `sol` pushed `warm_min` off zero; inequality slacks at least 1 from the primal point,
+    /// or, for a primal-dual warm start, `sol`'s pushed `warm_min` off zero.
     fn initialize(&mut self, sol: &Solution, warm: WarmStart) {
         let mu0 = self.settings.mu0;
         let floor = self.settings.warm_min;
+        let warm_primal = matches!(warm, WarmStart::Primal | WarmStart::PrimalDual);
+        let warm_dual = matches!(warm, WarmStart::Dual | WarmStart::PrimalDual);
         let n = self.stages.len();
         for k in 0..n {
             let st = &mut self.stages[k];
             let nu = st.nu;
-            if warm == WarmStart::None {
-                st.w.fill(0.0);
-                st.pi.fill(0.0);
-            } else {
+            if warm_primal {
                 st.w.rows_mut(0, nu).copy_from(&sol.u[k]);
                 st.w.rows_mut(nu, st.nx).copy_from(&sol.x[k]);
+            } else {
+                st.w.fill(0.0);
             }
-            if warm == WarmStart::PrimalDual && k < n - 1 {
+            if warm_dual && k < n - 1 {
                 st.pi.copy_from(&sol.pi[k]);
             } else {
                 st.pi.fill(0.0);
@@ -179,13 +181,13 @@ impl Workspace {
             for j in 0..st.ns {
                 let i = st.idxs[j];
                 let (l, u) = match warm {
-                    WarmStart::None => (1.0, 1.0),
+                    WarmStart::None | WarmStart::Dual => (1.0, 1.0),
                     WarmStart::Primal => (sol.sl[k][j].max(1.0), sol.su[k][j].max(1.0)),
                     WarmStart::PrimalDual => (sol.sl[k][j].max(floor), sol.su[k][j].max(floor)),
                 };
                 st.sl[j] = st.mask_l[i] * l;
                 st.su[j] = st.mask_u[i] * u;
-                let (ll, lu) = if warm == WarmStart::PrimalDual {
+                let (ll, lu) = if warm_dual {
                     (sol.lam_sl[k][j].max(floor), sol.lam_su[k][j].max(floor))
                 } else {
                     (mu0 / l, mu0 / u)
@@ -196,25 +198,25 @@ impl Workspace {
             for i in 0..st.cval.len() {
                 let s = st.soft_of[i];
                 let (sl, su) = if s == HARD { (0.0, 0.0) } else { (st.sl[s], st.su[s]) };
-                let (tl, tu, ll, lu) = if warm == WarmStart::PrimalDual {
-                    (
-                        sol.t_lb[k][i].max(floor),
-                        sol.t_ub[k][i].max(floor),
-                        sol.lam_lb[k][i].max(floor),
-                        sol.lam_ub[k][i].max(floor),
-                    )
+                let (tl, tu) = if warm == WarmStart::PrimalDual {
+                    (sol.t_lb[k][i].max(floor), sol.t_ub[k][i].max(floor))
                 } else {
-                    let tl = (st.cval[i] - st.lb[i] + sl).max(1.0);
-                    let tu = (st.ub[i] - st.cval[i] + su).max(1.0);
-                    (tl, tu, mu0 / tl, mu0 / tu)
+                    (
+                        (st.cval[i] - st.lb[i] + sl).max(1.0),
+                        (st.ub[i] - st.cval[i] + su).max(1.0),
+                    )
                 };
-                // A cold or primal start of a soft side splits the slack's stationarity
+                let (mut ll, mut lu) = if warm_dual {
+                    (sol.lam_lb[k][i].max(floor), sol.lam_ub[k][i].max(floor))
+                } else {
+                    (mu0 / tl, mu0 / tu)
+                };
+                // A start without duals splits a soft side's slack stationarity
                 // `Z s + z = λ + λ_s` evenly between the two multipliers where that is larger
                 // than `mu0 / t`: a large (exact) L1 weight otherwise starts the iteration far
                 // off dual feasibility, and Mehrotra's corrector then diverges (measured:
                 // `docs/qp.md`).
-                let (mut ll, mut lu) = (ll, lu);
-                if s != HARD && warm != WarmStart::PrimalDual {
+                if s != HARD && !warm_dual {
                     let half_l = 0.5 * (st.zl2[s] * sl + st.zl[s]);
                     let half_u = 0.5 * (st.zu2[s] * su + st.zu[s]);
                     ll = ll.max(half_l);

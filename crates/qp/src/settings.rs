@@ -14,6 +14,9 @@ pub enum WarmStart {
     /// The primal point (`x`, `u`, soft slacks); inequality slacks are recomputed from it and the
     /// multipliers start from `mu0`.
     Primal,
+    /// The multipliers (`π`, `λ`, pushed at least `warm_min` off zero); the primal point starts
+    /// cold.
+    Dual,
     /// The primal point and every multiplier (`π`, `λ`), with the inequality slacks and
     /// multipliers pushed at least `warm_min` away from zero.
     PrimalDual,

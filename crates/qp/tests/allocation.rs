@@ -15,7 +15,12 @@ fn solve_does_not_allocate() {
     let qp2 = decomposed_qp(3, 5);
     let mut ws = Workspace::new(qp.dims(), Settings::default()).expect("settings");
     let mut sol = Solution::new(qp.dims());
-    for warm in [WarmStart::None, WarmStart::Primal, WarmStart::PrimalDual] {
+    for warm in [
+        WarmStart::None,
+        WarmStart::Primal,
+        WarmStart::Dual,
+        WarmStart::PrimalDual,
+    ] {
         ws.set_settings(Settings {
             warm_start: warm,
             ..Settings::default()

@@ -241,7 +241,12 @@ fn warm_starts_reach_the_same_optimum() {
     // A perturbed QP from the previous solution, as an SQP or MPC would solve it.
     let qp0 = decomposed_qp(2, 3);
     let qp1 = decomposed_qp(2, 4);
-    for warm in [WarmStart::None, WarmStart::Primal, WarmStart::PrimalDual] {
+    for warm in [
+        WarmStart::None,
+        WarmStart::Primal,
+        WarmStart::Dual,
+        WarmStart::PrimalDual,
+    ] {
         let (_, _, sol0) = solved(&qp0, Settings::default());
         let mut ws = Workspace::new(
             qp1.dims(),

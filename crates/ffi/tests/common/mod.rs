@@ -202,3 +202,14 @@ pub fn check_limits(limits: &JointLimits, h: f64, q0: &[f64; 6], commands: &[[f6
     }
     Ok(())
 }
+
+/// A reset that took effect: `NMPC_OK`, or in background mode `NMPC_NO_PLAN` (its first solve
+/// failed, e.g. on a loaded machine; the solver thread goes on and `step()` holds the arm still
+/// until a plan comes).
+pub fn assert_reset(s: NmpcStatus, ctl: &Ctl) {
+    assert!(
+        matches!(s, NmpcStatus::NMPC_OK | NmpcStatus::NMPC_NO_PLAN),
+        "reset: {s:?} {}",
+        ctl.error()
+    );
+}
