@@ -255,9 +255,11 @@ def qp_section(qp, img):
         return f"{x * 1e6:.1f}"
 
     def table(rows):
+        # A p99 needs at least 300 samples: rows with fewer (the scaling sweeps) show none.
         out = ["| row | samples | not solved | median [µs] | p99 [µs] | max [µs] | iterations (median) |", "|---|---|---|---|---|---|---|"]
         for r in rows:
-            out.append(f"| {r['name']} | {r['count']} | {r['unsolved']} | {us(r['median'])} | {us(r['p99'])} | {us(r['max'])} | {r['iterations_median']} |")
+            p99 = us(r["p99"]) if r["count"] >= 300 else "– (< 300 samples)"
+            out.append(f"| {r['name']} | {r['count']} | {r['unsolved']} | {us(r['median'])} | {p99} | {us(r['max'])} | {r['iterations_median']} |")
         return out
 
     dec = qp["decomposed"]
