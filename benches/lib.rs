@@ -29,7 +29,10 @@ pub fn paper_goal_pose() -> Isometry3<f64> {
 
 use nalgebra::Vector6;
 use nmpc_kinematics::Robot;
-use nmpc_ocp::{AnyController, Controller, ControllerMode, ControllerSettings, Formulation, OcpSettings, flags};
+use nmpc_ocp::ipopt::Nlp;
+use nmpc_ocp::{
+    Controller, ControllerMode, ControllerSettings, DynController, Formulation, HorizonOcp, Nmpc, OcpSettings, flags,
+};
 
 /// The three cases of the paper's Table 3, on the paper's motion.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -120,10 +123,7 @@ impl SolveTimes {
 /// A controller for `case` with the paper's settings except the formulation and `k`, sized for
 /// exactly the constraints of the case, at the start of the paper's motion with its goal set.
 pub fn paper_controller(case: Case, formulation: Formulation, k: usize) -> (Controller, Vector6<f64>) {
-    match any_controller(&Setup::table3(case, ControllerMode::Decomposed, formulation, k)) {
-        (AnyController::Decomposed(c), q0) => (c, q0),
-        _ => unreachable!("a decomposed set-up builds a decomposed controller"),
-    }
+    controller(&Setup::table3(case, ControllerMode::Decomposed, formulation, k))
 }
 
 /// One benchmark set-up: a Table 3 case, the controller mode and formulation, `k`, and extra
@@ -165,14 +165,37 @@ impl Setup {
     }
 }
 
-/// The controller of `setup` at the start of the paper's motion with its goal, obstacles and band.
-pub fn any_controller(setup: &Setup) -> (AnyController, Vector6<f64>) {
+/// The controller of `setup` (its mode chosen at run time) at the start of the paper's motion
+/// with its goal, obstacles and band.
+pub fn any_controller(setup: &Setup) -> (Box<dyn DynController>, Vector6<f64>) {
+    let (robot, settings, q0) = settings_of(setup);
+    let mut c = match setup.mode.build(robot, settings, &q0) {
+        Ok(c) => c,
+        Err(e) => panic!("controller: {e}"),
+    };
+    prepare(c.as_mut(), setup);
+    (c, q0)
+}
+
+/// The controller of `setup` over the OCP `O` (`setup.mode` is not read), as [`any_controller`].
+pub fn controller<O: HorizonOcp + Nlp>(setup: &Setup) -> (Nmpc<O>, Vector6<f64>) {
+    let (robot, settings, q0) = settings_of(setup);
+    let mut c = match Nmpc::<O>::new(robot, settings, &q0) {
+        Ok(c) => c,
+        Err(e) => panic!("controller: {e}"),
+    };
+    prepare(&mut c, setup);
+    (c, q0)
+}
+
+/// The robot, the settings and the start of `setup`.
+fn settings_of(setup: &Setup) -> (Robot, ControllerSettings, Vector6<f64>) {
     let Setup {
         case,
-        mode,
         formulation,
         k,
         extra_spheres,
+        ..
     } = *setup;
     let robot = Robot::staubli_tx2_90();
     let z = case.tool_z();
@@ -191,10 +214,16 @@ pub fn any_controller(setup: &Setup) -> (AnyController, Vector6<f64>) {
         solve_deadline: f64::INFINITY,
         ..ControllerSettings::default()
     };
-    let mut c = match AnyController::new(mode, robot.clone(), settings, &q0) {
-        Ok(c) => c,
-        Err(e) => panic!("controller: {e}"),
-    };
+    (robot, settings, q0)
+}
+
+/// Sets the goal, the obstacles and the band of `setup` on `c`, at rest at `q0`.
+fn prepare(c: &mut dyn DynController, setup: &Setup) {
+    let Setup {
+        case, extra_spheres, ..
+    } = *setup;
+    let z = case.tool_z();
+    let robot = c.robot().clone();
     if let Err(e) = c.set_goal(&tool_down_at(0.780, 0.390, z), 0.5, Some(1.5)) {
         panic!("goal: {e}");
     }
@@ -218,7 +247,6 @@ pub fn any_controller(setup: &Setup) -> (AnyController, Vector6<f64>) {
     {
         panic!("band: {e}");
     }
-    (c, q0)
 }
 
 /// Length of the closed-loop runs, s: 2.5 (the paper's motion), or `BENCH_MOTION_SECONDS` for a

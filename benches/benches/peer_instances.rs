@@ -19,11 +19,11 @@
 //! [`Nlp`] methods, so the peer can check its model before it checks its optimum.
 
 use nalgebra::{Vector3, Vector6};
-use nmpc_benches::{Case, Setup, any_controller, motion_seconds, paper_controller};
+use nmpc_benches::{Case, Setup, controller, motion_seconds, paper_controller};
 use nmpc_kinematics::{Robot, split};
 use nmpc_ocp::full::FullProblem;
 use nmpc_ocp::ipopt::{Nlp, OptionValue, Point, SolveStatus, Solver};
-use nmpc_ocp::{AnyController, ControllerMode, Formulation, OcpSettings, Problem, Reference, Sphere};
+use nmpc_ocp::{ControllerMode, Formulation, HorizonOcp, OcpSettings, Problem, Reference, Sphere};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -530,10 +530,7 @@ fn write_file(
 /// [`run`] for the full OCP: the [`nmpc_ocp::FullController`] in closed loop, a shadow
 /// [`FullProblem`] set up as `FullController::solve` does it.
 fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, repeat: usize) -> Summary {
-    let (mut c, mut q) = match any_controller(&Setup::table3(case, ControllerMode::Full, formulation, k)) {
-        (AnyController::Full(c), q) => (c, q),
-        _ => unreachable!("a full set-up builds a full controller"),
-    };
+    let (mut c, mut q) = controller::<FullProblem>(&Setup::table3(case, ControllerMode::Full, formulation, k));
     let robot = c.robot().clone();
     let settings = c.settings().clone();
     let ocp = settings.ocp;

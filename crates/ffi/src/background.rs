@@ -44,7 +44,9 @@
 //! inside a later set-up call, never inside `step()`. `reset` waits (up to 5 s) for the first plan.
 
 use nalgebra::{Isometry3, Vector3, Vector6};
-use nmpc_ocp::{CommandState, Controller, CycleController, Error, Plan, Setup, StepInfo, flags};
+use nmpc_ocp::{
+    CommandState, Controller, CycleController, Error, HorizonOcp, Nmpc, OcpSolver, Plan, Setup, StepInfo, flags,
+};
 use nmpc_planner::Planner;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -157,11 +159,11 @@ impl Background {
     /// # Errors
     /// As [`CycleController::new`] and [`Planner::new`]; [`Error::Config`] when the thread
     /// cannot start.
-    pub fn new(controller: Controller) -> Result<Self, Error> {
+    pub fn new<O: HorizonOcp, S: OcpSolver<O>>(controller: Nmpc<O, S>) -> Result<Self, Error> {
         let settings = controller.settings().clone();
         let robot = controller.robot().clone();
         let q = controller.command();
-        let cycle = CycleController::new(robot.clone(), settings.clone(), &q)?;
+        let cycle = CycleController::new(robot.clone(), settings.clone(), &q, O::WRIST)?;
         let planner = Planner::new(robot, settings.planner)?;
         let (states, state_out) = triple_buffer(&StepSnapshot {
             state: cycle.state(),
@@ -169,7 +171,7 @@ impl Background {
             seen: 0,
             newest: cycle.setup().epoch,
         });
-        let empty = Plan::new(&settings);
+        let empty = controller.empty_plan();
         let (plans_in, plans) = triple_buffer(&empty);
         let shared = Arc::new(Shared {
             mailbox: Mutex::new(None),
@@ -426,8 +428,8 @@ impl Drop for Background {
 }
 
 /// The solver thread.
-struct Worker {
-    controller: Controller,
+struct Worker<O: HorizonOcp, S: OcpSolver<O>> {
+    controller: Nmpc<O, S>,
     /// Re-plans the goal from the rest state after a miss.
     planner: Planner,
     shared: Arc<Shared>,
@@ -450,7 +452,7 @@ struct Worker {
     cycle: f64,
 }
 
-impl Worker {
+impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
     fn run(mut self) {
         while !self.shared.stop.load(Ordering::Acquire) {
             match catch_unwind(AssertUnwindSafe(|| self.turn())) {
@@ -471,7 +473,7 @@ impl Worker {
         if order.reset {
             self.controller.forget();
             for p in &mut self.history {
-                *p = Plan::new(self.controller.settings());
+                *p = self.controller.empty_plan();
             }
             self.undecided = None;
             self.fresh = true;

@@ -5,7 +5,10 @@ use crate::background::{Background, Failure, Miss};
 use crate::status::{NmpcStatus, runtime_status};
 use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_kinematics::Robot;
-use nmpc_ocp::{Config, Controller, ControllerMode, ExecutionMode, StepInfo, flags};
+use nmpc_ocp::{
+    Config, Controller, ControllerMode, DynController, ExecutionMode, FullController, HorizonOcp, Nmpc, OcpSolver,
+    StepInfo, flags,
+};
 #[cfg(feature = "fault-injection")]
 use std::cell::Cell;
 use std::ffi::{CStr, c_char};
@@ -80,10 +83,23 @@ impl Write for Message {
     }
 }
 
-/// The controller in its execution mode.
+/// The controller in its execution mode, over the OCP of `controller.nmpc`.
 enum Engine {
-    Synchronous(Box<Controller>),
+    Synchronous(Box<dyn DynController>),
     Background(Box<Background>),
+}
+
+impl Engine {
+    /// `controller` in `mode`.
+    fn new<O: HorizonOcp, S: OcpSolver<O>>(
+        controller: Nmpc<O, S>,
+        mode: ExecutionMode,
+    ) -> Result<Self, nmpc_ocp::Error> {
+        Ok(match mode {
+            ExecutionMode::Synchronous => Self::Synchronous(Box::new(controller)),
+            ExecutionMode::Background => Self::Background(Box::new(Background::new(controller)?)),
+        })
+    }
 }
 
 /// A failed call: its status and the message for `nmpc_controller_last_error`.
@@ -211,18 +227,12 @@ impl NmpcController {
             mode,
             nmpc,
         } = config;
-        if nmpc != ControllerMode::Decomposed {
-            return Err(nmpc_ocp::Error::Config(
-                "controller.nmpc = \"full\": the C ABI runs the decomposed controller".into(),
-            ));
-        }
         let lim = robot.limits();
         let q0 = Vector6::from_fn(|i, _| 0.0_f64.clamp(lim.position_min[i], lim.position_max[i]));
         let cycle = controller.cycle;
-        let c = Controller::new(robot.clone(), controller, &q0)?;
-        let engine = match mode {
-            ExecutionMode::Synchronous => Engine::Synchronous(Box::new(c)),
-            ExecutionMode::Background => Engine::Background(Box::new(Background::new(c)?)),
+        let engine = match nmpc {
+            ControllerMode::Decomposed => Engine::new(Controller::new(robot.clone(), controller, &q0)?, mode)?,
+            ControllerMode::Full => Engine::new(FullController::new(robot.clone(), controller, &q0)?, mode)?,
         };
         Ok(Self {
             robot,

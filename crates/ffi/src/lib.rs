@@ -32,7 +32,7 @@ pub use types::{NmpcSphere, NmpcStepInfo};
 use handle::{Detail, Fail, degraded};
 use nalgebra::{Matrix4, Vector6};
 use nmpc_kinematics::pose_from_matrix;
-use nmpc_ocp::{Config, ControllerMode, ExecutionMode, flags};
+use nmpc_ocp::{Config, ExecutionMode, flags};
 use status::{NmpcStatus::*, kinematics_status, setup_status};
 use std::ffi::{CStr, c_char};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -140,22 +140,7 @@ unsafe fn parse_config(text: *const c_char) -> Result<Config, Fail> {
     let text = text
         .to_str()
         .map_err(|_| Fail::new(NMPC_ERR_CONFIG, "the configuration is not UTF-8"))?;
-    Config::from_toml(text, Path::new("."))
-        .map_err(|e| Fail::new(setup_status(&e), e.to_string()))
-        .and_then(decomposed)
-}
-
-/// The C ABI runs the decomposed controller only: `controller.nmpc = "full"` is refused, rather
-/// than run another controller than the file asks for.
-fn decomposed(config: Config) -> Result<Config, Fail> {
-    match config.nmpc {
-        ControllerMode::Decomposed => Ok(config),
-        ControllerMode::Full => Err(Fail::new(
-            NMPC_ERR_CONFIG,
-            "controller.nmpc = \"full\": the C ABI runs the decomposed controller; the full one runs \
-             through nmpc_ocp::AnyController (the simulator, the benchmarks)",
-        )),
-    }
+    Config::from_toml(text, Path::new(".")).map_err(|e| Fail::new(setup_status(&e), e.to_string()))
 }
 
 fn build(config: Result<Config, Fail>, out: *mut *mut NmpcController) -> Result<(), Fail> {
@@ -264,9 +249,7 @@ pub unsafe extern "C" fn nmpc_controller_new_from_file(
         // SAFETY: a NUL-terminated string (caller).
         let path = unsafe { CStr::from_ptr(path) };
         let config = match path.to_str() {
-            Ok(p) => Config::from_file(p)
-                .map_err(|e| Fail::new(setup_status(&e), e.to_string()))
-                .and_then(decomposed),
+            Ok(p) => Config::from_file(p).map_err(|e| Fail::new(setup_status(&e), e.to_string())),
             Err(_) => Err(Fail::new(NMPC_ERR_INVALID_INPUT, "path is not UTF-8")),
         };
         build(config, out).map_or_else(|f| f.status, |()| NMPC_OK)

@@ -268,8 +268,7 @@ fn configuration_errors_name_the_key() {
         ("[controller]\ncycle = -1.0", "controller.cycle"),
         ("[robot]\nfile = \"missing.toml\"", "missing.toml"),
         ("not toml at all", "expected"),
-        // The C ABI builds the decomposed controller only.
-        ("[controller]\nnmpc = \"full\"", "controller.nmpc"),
+        ("[controller]\nnmpc = \"fully\"", "fully"),
     ];
     for (text, key) in cases {
         match Ctl::new(text) {

@@ -49,10 +49,9 @@
 //!
 //! `controller.nmpc` is the [`ControllerMode`] ([`Config::nmpc`]): `"decomposed"` (the paper's
 //! method) or `"full"` (the full 6-DOF baseline, whose `ocp.formulation` picks the paper's full
-//! system, `"differential"`, or the direct one). [`AnyController`](crate::AnyController) runs
-//! both (the simulator, the benchmarks); the C ABI builds only the decomposed
-//! [`crate::Controller`] and refuses `"full"` with an error naming the key, rather than run
-//! another controller than the file asks for.
+//! system, `"differential"`, or the direct one). Both are the one controller
+//! [`Nmpc`](crate::Nmpc) over their OCP ([`ControllerMode::build`]); the simulator, the benchmarks
+//! and the C ABI (in both execution modes) run either.
 
 use crate::error::{Error, Result};
 use crate::full::ControllerMode;

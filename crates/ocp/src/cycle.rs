@@ -2,8 +2,10 @@
 //! solves, split from the solve half so that a solver thread can run the solves.
 //!
 //! A [`CycleController`] follows one adopted [`Plan`] (an OCP solution on the grid from `t0`):
-//! every cycle it reads the arm command `q_m` off the plan's input B-spline, integrates the
-//! orientation controller (13) for the wrist, and passes both through the [`LimitEnvelope`].
+//! every cycle it reads the planned joints off the plan's input B-spline and passes the command
+//! through the [`LimitEnvelope`]. With [`Wrist::Orientation`] (the decomposed OCP) the plan gives
+//! the arm joints `q_m` and the orientation controller (13) is integrated for the wrist; with
+//! [`Wrist::Planned`] (the full OCP) the plan gives all six.
 //! [`Controller::step`](crate::Controller::step) is "solve when due, then this"; the background
 //! mode of the C ABI runs the same two halves on two threads.
 //!
@@ -174,11 +176,22 @@ impl Setup {
     }
 }
 
+/// How the joints that the OCP does not plan are commanded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wrist {
+    /// The decomposed controller: the OCP plans the arm joints `q_m`, and the orientation
+    /// controller (13) commands the wrist joints `q_o` every cycle.
+    Orientation,
+    /// The full controller: the OCP plans all six joints.
+    Planned,
+}
+
 /// An OCP solution with its provenance and the report of the latest solve, in fixed capacity:
 /// [`copy_from`](Self::copy_from) never allocates.
 #[derive(Debug, Clone)]
 pub struct Plan {
-    pub(crate) solution: Solution<3>,
+    pub(crate) solution: Solution,
+    pub(crate) wrist: Wrist,
     pub(crate) dt: f64,
     pub(crate) id: u64,
     pub(crate) from: u64,
@@ -190,11 +203,13 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// An empty plan (id 0) for the OCP of `settings`.
-    pub fn new(settings: &ControllerSettings) -> Self {
+    /// An empty plan (id 0) for the OCP of `settings`, whose wrist joints are commanded as
+    /// `wrist` says.
+    pub fn new(settings: &ControllerSettings, wrist: Wrist) -> Self {
         let s = &settings.ocp;
         Self {
             solution: Solution::empty(s.intervals, s.intervals + s.tail_intervals),
+            wrist,
             dt: s.dt,
             id: 0,
             from: 0,
@@ -215,6 +230,7 @@ impl Plan {
         a.u.copy_from_slice(&b.u);
         a.u_before = b.u_before;
         a.soft = b.soft;
+        self.wrist = other.wrist;
         self.dt = other.dt;
         self.id = other.id;
         self.from = other.from;
@@ -270,25 +286,37 @@ impl Plan {
         self.report_seq
     }
 
-    /// The arm's commanded joints, velocity and acceleration at `t`, or `None` outside the fine
-    /// horizon or without a solution.
-    pub fn arm_at(&self, t: f64) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+    /// The planned joints, velocity and acceleration at `t`, or `None` outside the fine horizon
+    /// or without a solution. With [`Wrist::Orientation`] only the arm joints are planned (the
+    /// wrist entries are zero).
+    pub fn joints_at(&self, t: f64) -> Option<(Vector6<f64>, Vector6<f64>, Vector6<f64>)> {
         if self.id == 0 {
             return None;
         }
         self.solution.at(t, self.dt)
     }
 
-    /// The command state at `t` predicted by following this plan from `now` (whose wrist joints
-    /// are kept: the OCP does not depend on them), or `None` outside the fine horizon.
+    /// The command state at `t` predicted by following this plan from `now`, or `None` outside
+    /// the fine horizon. With [`Wrist::Orientation`] the wrist joints of `now` are kept, at rest
+    /// (the OCP does not depend on them).
     pub fn predict(&self, now: &CommandState, t: f64) -> Option<CommandState> {
-        let (q, v, a) = self.arm_at(t)?;
-        let (_, q_o) = split(&now.q);
+        let (q, v, a) = self.joints_at(t)?;
+        let (q, v, a) = match self.wrist {
+            Wrist::Orientation => {
+                let arm = |x: &Vector6<f64>, wrist: &Vector3<f64>| join(&split(x).0, wrist);
+                (
+                    arm(&q, &split(&now.q).1),
+                    arm(&v, &Vector3::zeros()),
+                    arm(&a, &Vector3::zeros()),
+                )
+            }
+            Wrist::Planned => (q, v, a),
+        };
         Some(CommandState {
             t,
-            q: join(&q, &q_o),
-            v: join(&v, &Vector3::zeros()),
-            a: join(&a, &Vector3::zeros()),
+            q,
+            v,
+            a,
             plan: self.id,
             covered: true,
         })
@@ -301,6 +329,7 @@ pub struct CycleController {
     robot: Robot,
     settings: ControllerSettings,
     envelope: LimitEnvelope,
+    wrist: Wrist,
     orientation: OrientationController,
     setup: Setup,
     staged: Option<Setup>,
@@ -328,22 +357,23 @@ pub struct CycleController {
 }
 
 impl CycleController {
-    /// At rest at `q`, time 0.
+    /// At rest at `q`, time 0, with the wrist joints commanded as `wrist` says.
     ///
     /// # Errors
     /// [`Error::InvalidSettings`] for bad settings.
-    pub fn new(robot: Robot, settings: ControllerSettings, q: &Vector6<f64>) -> Result<Self> {
+    pub fn new(robot: Robot, settings: ControllerSettings, q: &Vector6<f64>, wrist: Wrist) -> Result<Self> {
         settings.validate()?;
         let envelope = cycle_envelope(&robot, &settings)?;
         let mut c = Self {
             orientation: OrientationController::new(settings.orientation_gain)
                 .with_braking(split(&robot.limits().acceleration).1 * settings.orientation_braking),
             envelope,
+            wrist,
             setup: Setup::hold(q, settings.ocp.max_spheres),
             staged: None,
             staged_spent: false,
-            plan: Plan::new(&settings),
-            next: Plan::new(&settings),
+            plan: Plan::new(&settings, wrist),
+            next: Plan::new(&settings, wrist),
             seen: 0,
             exhausted: false,
             covered: false,
@@ -362,6 +392,11 @@ impl CycleController {
     /// The settings.
     pub fn settings(&self) -> &ControllerSettings {
         &self.settings
+    }
+
+    /// How the wrist joints are commanded.
+    pub fn wrist(&self) -> Wrist {
+        self.wrist
     }
 
     /// The current set-up.
@@ -497,7 +532,7 @@ impl CycleController {
     }
 
     fn acceptable(&self, plan: &Plan, t_next: f64) -> bool {
-        self.adoptable(plan) && plan.arm_at(t_next).is_some()
+        self.adoptable(plan) && plan.joints_at(t_next).is_some()
     }
 
     /// One robot cycle at time `t` with the measured joints and the latest plan offered: returns
@@ -557,25 +592,34 @@ impl CycleController {
             flags |= flags::FALLBACK;
         }
 
-        let target = self.plan.arm_at(t_next);
+        let target = self.plan.joints_at(t_next);
         let reference = &self.setup.reference;
         let desired = reference.tool_pose(&self.robot, t_next);
         let step = match target {
-            Some((q_m, u, acc)) => {
+            Some((q, u, acc)) => {
                 if self.plan.solution.soft {
                     flags |= flags::SOFT_CONSTRAINT;
                 }
-                let (_, q_o) = split(&self.envelope.position());
-                let o = self.orientation.rate(&self.robot, &q_m, &q_o, &desired.rotation);
-                let rate = if self.settings.orientation_feedforward {
-                    o.rate + split(&reference.velocity(t_next)).1
-                } else {
-                    o.rate
+                let (target, u, acc) = match self.wrist {
+                    Wrist::Orientation => {
+                        // Eq. (13) for the wrist joints, with `R_w^m` of the planned `q_m`.
+                        let ((q_m, _), (u_m, _), (acc_m, _)) = (split(&q), split(&u), split(&acc));
+                        let (_, q_o) = split(&self.envelope.position());
+                        let o = self.orientation.rate(&self.robot, &q_m, &q_o, &desired.rotation);
+                        let rate = if self.settings.orientation_feedforward {
+                            o.rate + split(&reference.velocity(t_next)).1
+                        } else {
+                            o.rate
+                        };
+                        (
+                            join(&q_m, &(q_o + rate * cycle)),
+                            join(&u_m, &rate),
+                            join(&acc_m, &Vector3::zeros()),
+                        )
+                    }
+                    Wrist::Planned => (q, u, acc),
                 };
-                let target = join(&q_m, &(q_o + rate * cycle));
-                let step =
-                    self.envelope
-                        .step_with_acceleration(&target, &join(&u, &rate), &join(&acc, &Vector3::zeros()));
+                let step = self.envelope.step_with_acceleration(&target, &u, &acc);
                 // Splicing a new solution onto the running command costs the envelope a few
                 // 1e-5 rad; only a real intervention is reported.
                 if (step.q - target).amax() > LIMITED_REPORT {

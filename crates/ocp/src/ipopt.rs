@@ -25,6 +25,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Mutex;
 use std::time::Instant;
 
+use crate::horizon::{HorizonOcp, OcpSolver};
+use crate::settings::OcpSettings;
 use ipopt_sys as sys;
 
 /// Serialises every IPOPT solve in the process (MUMPS 3.11.9 is not thread-safe).
@@ -691,6 +693,74 @@ unsafe extern "C" fn intermediate_cb<P: Nlp>(
         return 0;
     }
     1
+}
+
+/// IPOPT as the controller's solver ([`crate::horizon`]), with [`solver_options`].
+impl<O: HorizonOcp + Nlp> OcpSolver<O> for Solver<O> {
+    fn build(ocp: O, settings: &OcpSettings) -> crate::Result<Self> {
+        Ok(Solver::new(ocp, &solver_options(settings))?)
+    }
+
+    fn ocp(&self) -> &O {
+        self.nlp()
+    }
+
+    fn ocp_mut(&mut self) -> &mut O {
+        self.nlp_mut()
+    }
+
+    fn point(&self) -> &Point {
+        Solver::point(self)
+    }
+
+    fn ocp_and_point_mut(&mut self) -> (&O, &mut Point) {
+        self.nlp_and_point_mut()
+    }
+
+    fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
+        // Pre-built option strings: no allocation per solve.
+        self.set_warm_start(warm);
+        Solver::solve(self, deadline)
+    }
+}
+
+/// The IPOPT options of every controller's OCP (module docs of [`crate::ipopt`], `docs/ocp.md`);
+/// public so that benchmarks and peers solve exactly the controller's problem.
+pub fn solver_options(s: &OcpSettings) -> Vec<(&'static str, OptionValue)> {
+    vec![
+        ("tol", OptionValue::Num(s.tol)),
+        (
+            "max_iter",
+            OptionValue::Int(i32::try_from(s.max_iter).unwrap_or(i32::MAX)),
+        ),
+        // IPOPT stops at "acceptable" points after 15 iterations within its acceptable
+        // tolerances (defaults 1e-6 overall, constraint violation 1e-2, complementarity 1e-2,
+        // dual infeasibility 1e10), and also returns one when restoration fails there. The
+        // controller adopts such a solve, so an acceptable point must meet the same tolerances
+        // as a converged one (`tol` and IPOPT's defaults `constr_viol_tol` 1e-4, `dual_inf_tol`
+        // 1, `compl_inf_tol` 1e-4): a sphere row violated by 1e-2 m² is not acceptable.
+        ("acceptable_tol", OptionValue::Num(s.tol)),
+        ("acceptable_constr_viol_tol", OptionValue::Num(1e-4)),
+        ("acceptable_dual_inf_tol", OptionValue::Num(1.0)),
+        ("acceptable_compl_inf_tol", OptionValue::Num(1e-4)),
+        ("hessian_approximation", OptionValue::Str("exact".into())),
+        ("nlp_scaling_method", OptionValue::Str("none".into())),
+        // Warm starts: tight pushes keep the shifted point where it is; measured in the
+        // IPOPT spike (docs/ocp.md) to cut iterations by half on this problem class.
+        ("warm_start_bound_push", OptionValue::Num(1e-9)),
+        ("warm_start_bound_frac", OptionValue::Num(1e-9)),
+        ("warm_start_slack_bound_push", OptionValue::Num(1e-9)),
+        ("warm_start_slack_bound_frac", OptionValue::Num(1e-9)),
+        ("warm_start_mult_bound_push", OptionValue::Num(1e-9)),
+        // MUMPS dominates each iteration (docs/ocp.md): skip iterative refinement and its
+        // scaling pass (-30% per iteration on this problem, measured).
+        ("min_refinement_steps", OptionValue::Int(0)),
+        ("mumps_scaling", OptionValue::Int(0)),
+        // The adaptive barrier update (quality-function oracle) cuts the worst solves of an
+        // obstacle detour from 82 to 32 iterations, and the median without obstacles from 7 to 4
+        // (benches/benches/ocp_closed_loop.rs, measured; docs/ocp.md).
+        ("mu_strategy", OptionValue::Str("adaptive".into())),
+    ]
 }
 
 #[cfg(test)]

@@ -8,10 +8,13 @@
 //! * [`envelope`]: the limit envelope every command passes at the robot cycle;
 //! * [`orientation`]: the Jacobian-transpose controller, eqs. (11)–(13);
 //! * [`reference`](mod@reference): what the NMPC tracks (a plan, a user trajectory, or a hold);
-//! * [`nmpc`]: the receding-horizon [`Controller`] (the Rust API): solve when due, then
+//! * [`horizon`]: the OCP and its solver as the controller sees them ([`HorizonOcp`],
+//!   [`OcpSolver`]);
+//! * [`nmpc`]: the one receding-horizon controller [`Nmpc`] over either OCP (the Rust API;
+//!   [`Controller`] for the decomposed one): solve when due, then
 //!   [`cycle`]: the [`CycleController`] that follows the adopted [`Plan`] every robot cycle;
-//! * [`full`]: the full 6-DOF NMPC baselines of Table 3 and [`AnyController`], which runs any
-//!   [`ControllerMode`];
+//! * [`full`]: the full 6-DOF OCP of Table 3's baselines ([`FullController`] is [`Nmpc`] over
+//!   it) and the [`ControllerMode`] switch;
 //! * [`settings`], [`error`].
 #![deny(missing_docs)]
 
@@ -21,6 +24,7 @@ pub mod derivatives;
 pub mod envelope;
 pub mod error;
 pub mod full;
+pub mod horizon;
 pub mod ipopt;
 pub mod nmpc;
 pub mod orientation;
@@ -29,10 +33,12 @@ pub mod reference;
 pub mod settings;
 
 pub use config::{Config, ExecutionMode};
-pub use cycle::{CommandState, CycleController, Plan, Setup};
+pub use cycle::{CommandState, CycleController, Plan, Setup, Wrist};
 pub use error::{Error, Result};
-pub use full::{AnyController, ControllerMode, FullController};
-pub use nmpc::{Controller, ControllerSettings, StepInfo, flags, solver_options};
+pub use full::{ControllerMode, FullController, FullProblem};
+pub use horizon::{HorizonOcp, OcpSolver};
+pub use ipopt::solver_options;
+pub use nmpc::{Controller, ControllerSettings, DynController, Nmpc, StepInfo, flags};
 pub use orientation::OrientationController;
 pub use problem::{Instance, Problem, Sphere};
 pub use reference::{Reference, SampledTrajectory};

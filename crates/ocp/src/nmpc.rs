@@ -1,6 +1,14 @@
 //! The NMPC loop of Section 3.2 coupled with the orientation controller of Section 3.3: the Rust
 //! controller API that the C ABI and the simulator wrap.
 //!
+//! **One controller for both OCPs.** [`Nmpc<O, S>`](Nmpc) is generic over the OCP `O`
+//! ([`HorizonOcp`]: the decomposed OCP (10), [`Controller`], or the full 6-DOF one,
+//! [`FullController`]) and the solver `S` behind it ([`OcpSolver`]; IPOPT by default). Everything
+//! below is the same code for every combination; what differs lives in the OCP (what a stage's
+//! target is, how the joint vectors map to its variables) and in its [`Wrist`] law: eq. (13) for
+//! the decomposed OCP, none for the full one, whose plan commands all six joints. Callers that
+//! pick the OCP at run time hold a `Box<dyn DynController>` ([`ControllerMode::build`]).
+//!
 //! Every robot cycle (`cycle`, default 4 ms), [`Controller::step`] returns the joint command for
 //! the end of the cycle:
 //!
@@ -28,14 +36,18 @@
 //! constraints soft ([`flags::SOFT_CONSTRAINT`]): the exact penalty drives the wrist point out as
 //! fast as the limits allow, instead of making the OCP infeasible.
 
+#[cfg(doc)]
+use crate::cycle::Wrist;
 use crate::cycle::{CommandState, CycleController, Plan, Setup};
 use crate::envelope::LimitEnvelope;
 use crate::error::{Error, Result};
-use crate::ipopt::{OptionValue, Point, SolveReport, SolveStatus, Solver};
+use crate::full::{ControllerMode, FullController};
+use crate::horizon::{HorizonOcp, OcpSolver};
+use crate::ipopt::{Point, SolveReport, SolveStatus, Solver};
 use crate::problem::{Problem, Sphere};
 use crate::reference::{Reference, SampledTrajectory};
 use crate::settings::OcpSettings;
-use nalgebra::{Isometry3, SVector, Vector3, Vector6};
+use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_kinematics::{Robot, orientation_error, same_hemisphere, split};
 use nmpc_planner::Planner;
 use serde::{Deserialize, Serialize};
@@ -216,20 +228,20 @@ pub struct StepInfo {
 /// second derivative the discrete jerk of (10e). The position is its integral from `q_0`, which
 /// stays within `|Δu| dt / 6` of the OCP's `q_κ` (the sum telescopes), so it does not drift.
 #[derive(Debug, Clone)]
-pub(crate) struct Solution<const N: usize> {
+pub(crate) struct Solution {
     pub t0: f64,
     /// Intervals of the fine grid: commands are read off them only (the coarse tail is
     /// foresight, not a plan to execute).
     pub fine: usize,
-    pub q: Vec<SVector<f64, N>>,
-    pub u: Vec<SVector<f64, N>>,
+    pub q: Vec<Vector6<f64>>,
+    pub u: Vec<Vector6<f64>>,
     /// `u_{-1}`, the input before the horizon.
-    pub u_before: SVector<f64, N>,
+    pub u_before: Vector6<f64>,
     pub soft: bool,
 }
 
-impl<const N: usize> Solution<N> {
-    fn input(&self, kappa: isize) -> SVector<f64, N> {
+impl Solution {
+    fn input(&self, kappa: isize) -> Vector6<f64> {
         if kappa < 0 {
             self.u_before
         } else {
@@ -238,7 +250,7 @@ impl<const N: usize> Solution<N> {
     }
 
     /// Commanded joints, velocity and acceleration at `t`, or `None` past the horizon.
-    pub fn at(&self, t: f64, dt: f64) -> Option<(SVector<f64, N>, SVector<f64, N>, SVector<f64, N>)> {
+    pub fn at(&self, t: f64, dt: f64) -> Option<(Vector6<f64>, Vector6<f64>, Vector6<f64>)> {
         let k = self.fine;
         let s = (t - self.t0) / dt;
         if !(-1e-9..=k as f64 + 1e-9).contains(&s) {
@@ -263,25 +275,27 @@ impl<const N: usize> Solution<N> {
     }
 }
 
-impl<const N: usize> Solution<N> {
+impl Solution {
     /// An empty solution for `k` intervals of which `fine` are fine.
     pub fn empty(fine: usize, k: usize) -> Self {
         Self {
-            u_before: SVector::zeros(),
+            u_before: Vector6::zeros(),
             t0: 0.0,
             fine,
-            q: vec![SVector::zeros(); k + 1],
-            u: vec![SVector::zeros(); k],
+            q: vec![Vector6::zeros(); k + 1],
+            u: vec![Vector6::zeros(); k],
             soft: false,
         }
     }
 }
 
-/// The decomposed NMPC controller of one robot: the solve half (the OCP and its warm starts)
-/// and the cycle half ([`CycleController`]) that follows the adopted [`Plan`].
-pub struct Controller {
+/// The receding-horizon NMPC of one robot, generic over the OCP `O` (the decomposed OCP (10),
+/// [`Controller`], or the full one, [`FullController`](crate::FullController)) and the solver
+/// `S` behind it (IPOPT by default): the solve half (the OCP and its warm starts) and the cycle
+/// half ([`CycleController`]) that follows the adopted [`Plan`].
+pub struct Nmpc<O: HorizonOcp, S: OcpSolver<O> = Solver<O>> {
     planner: Planner,
-    core: SolveCore,
+    core: SolveCore<O, S>,
     /// The cycle half; its set-up is the one the solves read.
     cycle: CycleController,
     /// The latest solve's result: the adopted solution and the report.
@@ -289,45 +303,67 @@ pub struct Controller {
     next_solve: f64,
 }
 
+/// The decomposed NMPC of the paper: the OCP (10) for `q_m` by IPOPT, eq. (13) for `q_o`.
+pub type Controller = Nmpc<Problem>;
+
 /// The solve half: the OCP, the warm start, the ids of the plans.
-struct SolveCore {
+struct SolveCore<O: HorizonOcp, S: OcpSolver<O>> {
     robot: Robot,
     settings: ControllerSettings,
-    solver: Solver<Problem>,
+    solver: S,
     /// The last adopted solve's primal-dual point and its start time.
     good_point: Option<Point>,
     good_t0: f64,
-    reference_buffer: Vec<Vector3<f64>>,
+    reference_buffer: Vec<O::Target>,
     failures: u32,
     next_id: u64,
     report_seq: u64,
 }
 
-/// Slack above which a sphere constraint counts as violated, m².
+/// Slack above which a sphere or band constraint counts as violated (m² for a sphere, m for the
+/// band).
 const SLACK_ACTIVE: f64 = 1e-6;
 
 impl Controller {
-    /// A controller for `robot`, at rest at `q`, time 0.
+    /// The reference of a motion to the tool pose `goal` from the command state `start`, starting
+    /// at `t_start`; `duration = None` takes the shortest duration within the limits.
     ///
     /// # Errors
-    /// [`Error::InvalidSettings`] for bad settings, [`Error::Solver`] when IPOPT refuses.
+    /// [`Error::Planner`] (unreachable, no branch, limits).
+    pub fn plan_goal(
+        planner: &Planner,
+        start: &CommandState,
+        goal: &Isometry3<f64>,
+        t_start: f64,
+        duration: Option<f64>,
+    ) -> Result<Reference> {
+        let plan = planner.plan(&start.joint_state(), goal, t_start, duration)?;
+        Ok(Reference::Plan(Box::new(plan)))
+    }
+}
+
+impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
+    /// A controller for `robot`, at rest at `q`, time 0; `settings.ocp.formulation` selects the
+    /// OCP's formulation.
+    ///
+    /// # Errors
+    /// [`Error::InvalidSettings`] for bad settings, [`Error::Solver`] when the solver refuses.
     pub fn new(robot: Robot, settings: ControllerSettings, q: &Vector6<f64>) -> Result<Self> {
         settings.validate()?;
         let planner = Planner::new(robot.clone(), settings.planner)?;
-        let problem = Problem::new(robot.clone(), settings.ocp)?;
-        let solver = Solver::new(problem, &solver_options(&settings.ocp))?;
-        let cycle = CycleController::new(robot.clone(), settings.clone(), q)?;
+        let solver = S::build(O::build(robot.clone(), settings.ocp)?, &settings.ocp)?;
+        let cycle = CycleController::new(robot.clone(), settings.clone(), q, O::WRIST)?;
         let k = settings.ocp.intervals + settings.ocp.tail_intervals;
         let mut c = Self {
             planner,
-            plan: Plan::new(&settings),
+            plan: Plan::new(&settings, O::WRIST),
             cycle,
             core: SolveCore {
                 robot,
                 solver,
                 good_point: None,
                 good_t0: 0.0,
-                reference_buffer: vec![Vector3::zeros(); k],
+                reference_buffer: vec![O::blank_target(); k],
                 failures: 0,
                 next_id: 1,
                 report_seq: 0,
@@ -359,9 +395,20 @@ impl Controller {
         self.cycle.state()
     }
 
-    /// The adopted OCP solution: its start time and the predicted arm joints `q_κ`,
-    /// `κ = 0..=k` (for plots and diagnostics).
-    pub fn prediction(&self) -> Option<(f64, &[Vector3<f64>])> {
+    /// The OCP's solver (for diagnostics and benchmarks: its problem holds the last instance).
+    pub fn solver(&self) -> &S {
+        &self.core.solver
+    }
+
+    /// An empty plan of this controller's OCP (for a solver thread's buffers).
+    pub fn empty_plan(&self) -> Plan {
+        Plan::new(&self.core.settings, O::WRIST)
+    }
+
+    /// The adopted OCP solution: its start time and the predicted joints `q_κ`, `κ = 0..=k`
+    /// (for plots and diagnostics; the decomposed OCP predicts the arm joints only, its wrist
+    /// entries are zero).
+    pub fn prediction(&self) -> Option<(f64, &[Vector6<f64>])> {
         let plan = self.cycle.plan();
         (plan.id != 0).then_some((plan.solution.t0, plan.solution.q.as_slice()))
     }
@@ -400,29 +447,13 @@ impl Controller {
         *self.cycle.setup_mut() = setup;
     }
 
-    /// The reference of a motion to the tool pose `goal` from the command state `start`, starting
-    /// at `t_start`; `duration = None` takes the shortest duration within the limits.
-    ///
-    /// # Errors
-    /// [`Error::Planner`] (unreachable, no branch, limits).
-    pub fn plan_goal(
-        planner: &Planner,
-        start: &CommandState,
-        goal: &Isometry3<f64>,
-        t_start: f64,
-        duration: Option<f64>,
-    ) -> Result<Reference> {
-        let plan = planner.plan(&start.joint_state(), goal, t_start, duration)?;
-        Ok(Reference::Plan(Box::new(plan)))
-    }
-
     /// Plans a motion to the tool pose `goal` from the current command state, starting at
     /// `t_start`; `duration = None` takes the shortest duration within the limits.
     ///
     /// # Errors
     /// [`Error::Planner`] (unreachable, no branch, limits) — the current reference is kept.
     pub fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> Result<()> {
-        let reference = Self::plan_goal(&self.planner, &self.cycle.state(), goal, t_start, duration)?;
+        let reference = Controller::plan_goal(&self.planner, &self.cycle.state(), goal, t_start, duration)?;
         self.next_epoch().reference = reference;
         Ok(())
     }
@@ -512,7 +543,7 @@ impl Controller {
     }
 }
 
-impl SolveCore {
+impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
     fn solve(&mut self, setup: &Setup, state: &CommandState, out: &mut Plan) -> (bool, u32) {
         let (adopted, flags, report) = self.run(setup, state, out);
         self.report_seq += 1;
@@ -527,46 +558,47 @@ impl SolveCore {
         let mut flags = 0;
         let t = state.t;
         let dt = self.settings.ocp.dt;
-        let (q0, _) = split(&state.q);
         // The inputs before the horizon, consistent with the executed command (the B-spline
         // relations at the start of a horizon: velocity ½(u_{-1} + u_0), acceleration
         // (u_0 - u_{-1}) / dt), so that the OCP continues what the robot is doing even when the
         // envelope had to depart from the last plan.
-        let (v, _) = split(&state.v);
-        let (a, _) = split(&state.a);
+        let (v, a) = (state.v, state.a);
         let u1 = v - a * (0.5 * dt);
         let u_prev = [u1, u1 - a * dt];
-        let tau = self.solver.nlp().stage_times();
+        let tau = self.solver.ocp().stage_times();
         for (r, tau) in self.reference_buffer.iter_mut().zip(&tau[1..]) {
-            *r = setup.reference.wrist_point(&self.robot, t + tau);
+            *r = O::target(&self.robot, &setup.reference, t + tau);
         }
-        let set =
-            self.solver
-                .nlp_mut()
-                .set_instance(t, &q0, &u_prev, &self.reference_buffer, &setup.obstacles, setup.band);
+        let ocp = self.solver.ocp_mut();
+        let set = ocp.set_instance(
+            t,
+            &state.q,
+            &u_prev,
+            &self.reference_buffer,
+            &setup.obstacles,
+            setup.band,
+        );
         // The first input continues the executed command: velocity ½(u_{-1} + u_0) = v and
         // acceleration (u_0 - u_{-1}) / dt = a at the splice.
-        let set = set.and_then(|()| self.solver.nlp_mut().fix_first_input(&(u1 + a * dt)));
-        if set.is_err() {
+        if set.and_then(|()| ocp.fix_first_input(&(u1 + a * dt))).is_err() {
             return (false, flags::SOLVER_FAILED, None);
         }
         let warm = match &self.good_point {
             Some(good) if self.failures < self.settings.max_failures => {
                 let shift = ((t - self.good_t0) / dt).round().max(0.0) as usize;
-                let (nlp, target) = self.solver.nlp_and_point_mut();
-                nlp.shift_point(good, target, shift);
+                let (ocp, target) = self.solver.ocp_and_point_mut();
+                ocp.shift_point(good, target, shift);
                 true
             }
             _ => false,
         };
         if !warm {
             flags |= flags::COLD_START;
-            self.cold_guess(&setup.reference, t, &q0);
+            // The initial guess from the reference, shifted to start at the current command.
+            let (ocp, point) = self.solver.ocp_and_point_mut();
+            ocp.cold_guess(&setup.reference, t, &state.q, point);
         }
-        // Tell IPOPT whether the duals are worth anything (pre-built option strings: no
-        // allocation per solve).
-        self.solver.set_warm_start(warm);
-        let report = self.solver.solve(deadline(&self.settings));
+        let report = self.solver.solve(warm, deadline(&self.settings));
         match report.status {
             SolveStatus::Converged | SolveStatus::Acceptable => {
                 self.adopt(t, state.plan, setup.epoch, out);
@@ -583,13 +615,13 @@ impl SolveCore {
 
     /// Copies the solver's result into `out` and keeps it as the next warm start.
     fn adopt(&mut self, t: f64, from: u64, epoch: u64, out: &mut Plan) {
-        let problem = self.solver.nlp();
+        let ocp = self.solver.ocp();
         let x = &self.solver.point().x;
         let s = &mut out.solution;
-        problem.read_solution(x, &mut s.q, &mut s.u);
-        s.soft = problem.max_slack(x) > SLACK_ACTIVE;
+        ocp.read_solution(x, &mut s.q, &mut s.u);
+        s.soft = ocp.max_slack(x) > SLACK_ACTIVE;
         s.t0 = t;
-        s.u_before = problem.instance().u_prev[0];
+        s.u_before = ocp.input_before();
         out.id = self.next_id;
         self.next_id += 1;
         out.from = from;
@@ -600,51 +632,103 @@ impl SolveCore {
         }
         self.good_t0 = t;
     }
+}
 
-    /// The initial guess from the reference, shifted to start at the current command.
-    fn cold_guess(&mut self, reference: &Reference, t: f64, q0: &Vector3<f64>) {
-        let (nlp, point) = self.solver.nlp_and_point_mut();
-        nlp.cold_guess(reference, t, q0, point);
+/// The controller's API behind one pointer, for callers that choose the OCP at run time
+/// ([`ControllerMode::build`]: the simulator, the benchmarks, the C ABI's synchronous mode).
+/// Every [`Nmpc`] is one; each method is the [`Nmpc`] method of the same name.
+pub trait DynController: Send {
+    /// As [`Nmpc::robot`].
+    fn robot(&self) -> &Robot;
+    /// As [`Nmpc::settings`].
+    fn settings(&self) -> &ControllerSettings;
+    /// As [`Nmpc::command`].
+    fn command(&self) -> Vector6<f64>;
+    /// As [`Nmpc::state`].
+    fn state(&self) -> CommandState;
+    /// As [`Nmpc::reference`].
+    fn reference(&self) -> &Reference;
+    /// As [`Nmpc::prediction`].
+    fn prediction(&self) -> Option<(f64, &[Vector6<f64>])>;
+    /// As [`Nmpc::reset`].
+    ///
+    /// # Errors
+    /// As [`Nmpc::reset`].
+    fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()>;
+    /// As [`Nmpc::set_goal`].
+    ///
+    /// # Errors
+    /// As [`Nmpc::set_goal`].
+    fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> Result<()>;
+    /// As [`Nmpc::set_reference`].
+    fn set_reference(&mut self, reference: SampledTrajectory);
+    /// As [`Nmpc::set_obstacles`].
+    ///
+    /// # Errors
+    /// As [`Nmpc::set_obstacles`].
+    fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<()>;
+    /// As [`Nmpc::set_height_band`].
+    ///
+    /// # Errors
+    /// As [`Nmpc::set_height_band`].
+    fn set_height_band(&mut self, z_min: f64, z_max: f64) -> Result<()>;
+    /// As [`Nmpc::step`].
+    ///
+    /// # Errors
+    /// As [`Nmpc::step`].
+    fn step(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<(Vector6<f64>, StepInfo)>;
+}
+
+impl<O: HorizonOcp, S: OcpSolver<O>> DynController for Nmpc<O, S> {
+    fn robot(&self) -> &Robot {
+        Nmpc::robot(self)
+    }
+    fn settings(&self) -> &ControllerSettings {
+        Nmpc::settings(self)
+    }
+    fn command(&self) -> Vector6<f64> {
+        Nmpc::command(self)
+    }
+    fn state(&self) -> CommandState {
+        Nmpc::state(self)
+    }
+    fn reference(&self) -> &Reference {
+        Nmpc::reference(self)
+    }
+    fn prediction(&self) -> Option<(f64, &[Vector6<f64>])> {
+        Nmpc::prediction(self)
+    }
+    fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
+        Nmpc::reset(self, t, q)
+    }
+    fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> Result<()> {
+        Nmpc::set_goal(self, goal, t_start, duration)
+    }
+    fn set_reference(&mut self, reference: SampledTrajectory) {
+        Nmpc::set_reference(self, reference);
+    }
+    fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> Result<()> {
+        Nmpc::set_obstacles(self, t, spheres)
+    }
+    fn set_height_band(&mut self, z_min: f64, z_max: f64) -> Result<()> {
+        Nmpc::set_height_band(self, z_min, z_max)
+    }
+    fn step(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<(Vector6<f64>, StepInfo)> {
+        Nmpc::step(self, t, q_measured)
     }
 }
 
-/// The IPOPT options of every controller's OCP (module docs of [`crate::ipopt`], `docs/ocp.md`);
-/// public so that benchmarks and peers solve exactly the controller's problem.
-pub fn solver_options(s: &OcpSettings) -> Vec<(&'static str, OptionValue)> {
-    vec![
-        ("tol", OptionValue::Num(s.tol)),
-        (
-            "max_iter",
-            OptionValue::Int(i32::try_from(s.max_iter).unwrap_or(i32::MAX)),
-        ),
-        // IPOPT stops at "acceptable" points after 15 iterations within its acceptable
-        // tolerances (defaults 1e-6 overall, constraint violation 1e-2, complementarity 1e-2,
-        // dual infeasibility 1e10), and also returns one when restoration fails there. The
-        // controller adopts such a solve, so an acceptable point must meet the same tolerances
-        // as a converged one (`tol` and IPOPT's defaults `constr_viol_tol` 1e-4, `dual_inf_tol`
-        // 1, `compl_inf_tol` 1e-4): a sphere row violated by 1e-2 m² is not acceptable.
-        ("acceptable_tol", OptionValue::Num(s.tol)),
-        ("acceptable_constr_viol_tol", OptionValue::Num(1e-4)),
-        ("acceptable_dual_inf_tol", OptionValue::Num(1.0)),
-        ("acceptable_compl_inf_tol", OptionValue::Num(1e-4)),
-        ("hessian_approximation", OptionValue::Str("exact".into())),
-        ("nlp_scaling_method", OptionValue::Str("none".into())),
-        // Warm starts: tight pushes keep the shifted point where it is; measured in the
-        // IPOPT spike (docs/ocp.md) to cut iterations by half on this problem class.
-        ("warm_start_bound_push", OptionValue::Num(1e-9)),
-        ("warm_start_bound_frac", OptionValue::Num(1e-9)),
-        ("warm_start_slack_bound_push", OptionValue::Num(1e-9)),
-        ("warm_start_slack_bound_frac", OptionValue::Num(1e-9)),
-        ("warm_start_mult_bound_push", OptionValue::Num(1e-9)),
-        // MUMPS dominates each iteration (docs/ocp.md): skip iterative refinement and its
-        // scaling pass (-30% per iteration on this problem, measured).
-        ("min_refinement_steps", OptionValue::Int(0)),
-        ("mumps_scaling", OptionValue::Int(0)),
-        // The adaptive barrier update (quality-function oracle) cuts the worst solves of an
-        // obstacle detour from 82 to 32 iterations, and the median without obstacles from 7 to 4
-        // (benches/benches/ocp_closed_loop.rs, measured; docs/ocp.md).
-        ("mu_strategy", OptionValue::Str("adaptive".into())),
-    ]
+impl ControllerMode {
+    /// A controller of this mode for `robot`, at rest at `q`, time 0, solved by IPOPT.
+    ///
+    /// # Errors
+    /// As [`Nmpc::new`].
+    pub fn build(self, robot: Robot, settings: ControllerSettings, q: &Vector6<f64>) -> Result<Box<dyn DynController>> {
+        Ok(match self {
+            Self::Decomposed => Box::new(Controller::new(robot, settings, q)?),
+            Self::Full => Box::new(FullController::new(robot, settings, q)?),
+        })
+    }
 }
 
 /// Replaces `obstacles` by `spheres` (centres valid at `t`), or leaves it unchanged on error.

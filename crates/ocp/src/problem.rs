@@ -43,12 +43,14 @@
 //! weight `μ_q̈` and calls it the "rate change"; we take it from the discrete difference of `u`,
 //! including the previously applied input, so that the first move of every solve is smooth too.
 
+use crate::cycle::Wrist;
 use crate::error::{Error, Result};
+use crate::horizon::HorizonOcp;
 use crate::ipopt::{INFINITY, Point};
 use crate::reference::Reference;
 use crate::settings::{Formulation, OcpSettings};
-use nalgebra::{SVector, Vector3};
-use nmpc_kinematics::{ARM_JOINTS, JointLimits, Robot, WristPointDerivatives, split};
+use nalgebra::{SVector, Vector3, Vector6};
+use nmpc_kinematics::{ARM_JOINTS, JointLimits, Robot, WristPointDerivatives, join, split};
 
 const M: usize = ARM_JOINTS;
 
@@ -153,6 +155,16 @@ impl Layout {
     /// The band slack of stage `κ = 1..k` (after the sphere slacks).
     pub fn band_slack(&self, kappa: usize) -> usize {
         self.x(self.k) + self.nx + if self.has_slacks() { self.k } else { 0 } + kappa - 1
+    }
+    /// The largest sphere slack (m²) or band slack (m) in `x`; 0 without slacks.
+    pub fn max_slack(&self, x: &[f64]) -> f64 {
+        (1..=self.k)
+            .flat_map(|kappa| {
+                let sphere = self.has_slacks().then(|| x[self.slack(kappa)]);
+                let band = self.band_rows.then(|| x[self.band_slack(kappa)]);
+                sphere.into_iter().chain(band)
+            })
+            .fold(0.0, f64::max)
     }
     pub fn variables(&self) -> usize {
         self.x(self.k) + self.nx + if self.has_slacks() { self.k } else { 0 } + if self.band_rows { self.k } else { 0 }
@@ -509,29 +521,6 @@ impl Problem {
         });
     }
 
-    /// Reads the predicted arm joints `q_κ` (`k + 1`) and inputs `u_κ` (`k`) out of `x`.
-    pub fn read_solution(&self, x: &[f64], q: &mut [Vector3<f64>], u: &mut [Vector3<f64>]) {
-        let l = &self.layout;
-        for kappa in 0..=l.k {
-            q[kappa] = Vector3::new(x[l.q(kappa)], x[l.q(kappa) + 1], x[l.q(kappa) + 2]);
-            if kappa < l.k {
-                u[kappa] = Vector3::new(x[l.u(kappa)], x[l.u(kappa) + 1], x[l.u(kappa) + 2]);
-            }
-        }
-    }
-
-    /// The largest sphere slack (m²) or band slack (m) in `x`; 0 without slacks.
-    pub fn max_slack(&self, x: &[f64]) -> f64 {
-        let l = &self.layout;
-        (1..=l.k)
-            .flat_map(|kappa| {
-                let sphere = l.has_slacks().then(|| x[l.slack(kappa)]);
-                let band = l.band_rows.then(|| x[l.band_slack(kappa)]);
-                sphere.into_iter().chain(band)
-            })
-            .fold(0.0, f64::max)
-    }
-
     /// Writes the cold initial guess into `point`: the reference's arm joints from `t` on,
     /// shifted to start at `q0` and kept inside the joint bounds, the inputs from their
     /// differences inside the velocity limits, and zero multipliers.
@@ -878,5 +867,76 @@ pub(crate) fn predict_spheres(
         for (kappa, tau) in grid.tau.iter().enumerate() {
             centers[kappa * n + j] = sphere.map_or(Vector3::zeros(), |s| s.center_at(t0 + tau));
         }
+    }
+}
+
+/// The decomposed OCP on the receding horizon: the arm joints `q_m` of six-joint vectors; the
+/// wrist joints follow eq. (13).
+impl HorizonOcp for Problem {
+    const WRIST: Wrist = Wrist::Orientation;
+    type Target = Vector3<f64>;
+
+    fn build(robot: Robot, settings: OcpSettings) -> Result<Self> {
+        Self::new(robot, settings)
+    }
+
+    fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    fn stage_times(&self) -> &[f64] {
+        &self.grid.tau
+    }
+
+    fn blank_target() -> Vector3<f64> {
+        Vector3::zeros()
+    }
+
+    fn target(robot: &Robot, reference: &Reference, t: f64) -> Vector3<f64> {
+        reference.wrist_point(robot, t)
+    }
+
+    fn set_instance(
+        &mut self,
+        t0: f64,
+        q0: &Vector6<f64>,
+        u_prev: &[Vector6<f64>; 2],
+        targets: &[Vector3<f64>],
+        spheres: &[Sphere],
+        band: (f64, f64),
+    ) -> Result<()> {
+        let u_prev = [split(&u_prev[0]).0, split(&u_prev[1]).0];
+        Problem::set_instance(self, t0, &split(q0).0, &u_prev, targets, spheres, band)
+    }
+
+    fn fix_first_input(&mut self, u0: &Vector6<f64>) -> Result<()> {
+        Problem::fix_first_input(self, &split(u0).0)
+    }
+
+    fn shift_point(&self, src: &Point, dst: &mut Point, shift: usize) {
+        Problem::shift_point(self, src, dst, shift);
+    }
+
+    fn cold_guess(&self, reference: &Reference, t: f64, q0: &Vector6<f64>, point: &mut Point) {
+        Problem::cold_guess(self, reference, t, &split(q0).0, point);
+    }
+
+    fn read_solution(&self, x: &[f64], q: &mut [Vector6<f64>], u: &mut [Vector6<f64>]) {
+        let l = &self.layout;
+        let arm = |i: usize| Vector3::new(x[i], x[i + 1], x[i + 2]);
+        for kappa in 0..=l.k {
+            q[kappa] = join(&arm(l.q(kappa)), &Vector3::zeros());
+            if kappa < l.k {
+                u[kappa] = join(&arm(l.u(kappa)), &Vector3::zeros());
+            }
+        }
+    }
+
+    fn max_slack(&self, x: &[f64]) -> f64 {
+        self.layout.max_slack(x)
+    }
+
+    fn input_before(&self) -> Vector6<f64> {
+        join(&self.data.u_prev[0], &Vector3::zeros())
     }
 }

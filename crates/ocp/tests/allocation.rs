@@ -1,8 +1,8 @@
-//! No heap allocation of ours per solve (issue 4): after warm-up, [`nmpc_ocp::Controller::step`]
-//! makes no Rust heap allocation, also in the cycles that solve the OCP. A counting global
-//! allocator sees every Rust allocation; IPOPT's and MUMPS' own (C++/Fortran) allocations are
-//! not ours and not counted (the C API's `examples/c/rt_step.c` counts those for `step()` in
-//! background mode).
+//! No heap allocation of ours per solve (issue 4): after warm-up, [`nmpc_ocp::Nmpc::step`] makes
+//! no Rust heap allocation, also in the cycles that solve the OCP, for the decomposed and the
+//! full OCP in both formulations. A counting global allocator sees every Rust allocation;
+//! IPOPT's and MUMPS' own (C++/Fortran) allocations are not ours and not counted (the C API's
+//! `examples/c/rt_step.c` counts those for `step()` in background mode).
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
@@ -12,20 +12,25 @@ mod counting;
 
 use common::*;
 use nalgebra::Vector3;
+use nmpc_ocp::{Formulation, FullProblem, Problem};
 
-#[test]
-fn steps_and_solves_make_no_rust_allocation_after_warm_up() {
+/// The paper's motion with one sphere near the path (slack rows in the OCP): warm-up for 0.2 s,
+/// then every step counted until `until`.
+fn run<O: Ocp>(formulation: Formulation, until: f64, min_solves: usize) {
     counting::assert_counter_works();
 
-    let (mut c, q0) = paper_controller(deterministic(), -0.405);
+    let mut settings = deterministic();
+    settings.ocp.formulation = formulation;
+    let (mut c, q0) = paper_controller_of::<O>(settings, -0.405);
     let robot = c.robot().clone();
     let p = c.reference().wrist_point(&robot, 1.25);
     let center = p + Vector3::new(p.x, p.y, 0.0).normalize() * 0.05;
     c.set_obstacles(0.0, &[(center, Vector3::zeros(), 0.05)]).unwrap();
+    let label = format!("{} ({formulation:?})", O::NAME);
     let h = c.settings().cycle;
     let mut q = q0;
     let (mut solves, mut counted) = (0, 0);
-    for i in 0..(2.5 / h) as usize {
+    for i in 0..(until / h) as usize {
         let t = i as f64 * h;
         // Warm-up: the first solves size IPOPT's point and the adopted solution.
         let measure = t > 0.2;
@@ -36,11 +41,26 @@ fn steps_and_solves_make_no_rust_allocation_after_warm_up() {
             solves += usize::from(info.solved);
             assert_eq!(
                 during, 0,
-                "step at t = {t:.3} s (solved: {}) allocated {during} times",
+                "{label}: step at t = {t:.3} s (solved: {}) allocated {during} times",
                 info.solved
             );
         }
     }
-    println!("{counted} steps measured, {solves} of them with an adopted solve: 0 Rust allocations");
-    assert!(solves > 50, "only {solves} solves measured");
+    println!("{label}: {counted} steps measured, {solves} of them with an adopted solve: 0 Rust allocations");
+    assert!(solves > min_solves, "{label}: only {solves} solves measured");
+}
+
+#[test]
+fn steps_and_solves_make_no_rust_allocation_after_warm_up() {
+    run::<Problem>(Formulation::Differential, 2.5, 50);
+}
+
+#[test]
+fn full_paper_formulation_steps_and_solves_make_no_rust_allocation_after_warm_up() {
+    run::<FullProblem>(Formulation::Differential, 2.0, 40);
+}
+
+#[test]
+fn full_direct_formulation_steps_and_solves_make_no_rust_allocation_after_warm_up() {
+    run::<FullProblem>(Formulation::Direct, 2.0, 40);
 }

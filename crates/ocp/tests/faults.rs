@@ -1,7 +1,8 @@
 //! Closed loop with an ideal joint-position-controlled robot under faults (issue 4, failure
 //! handling): a sphere that appears around the wrist, non-finite measurements, and a wall-clock
 //! deadline no solve can meet. In every case the controller must not panic, and the command
-//! stream the robot executes must stay within every joint limit.
+//! stream the robot executes must stay within every joint limit. Every test runs for both OCPs
+//! (`decomposed::…`, `full::…`).
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
@@ -9,7 +10,7 @@ mod common;
 
 use common::*;
 use nalgebra::{Vector3, Vector6};
-use nmpc_ocp::{CommandState, ControllerSettings, CycleController, Error, Plan, flags};
+use nmpc_ocp::{CommandState, ControllerSettings, CycleController, Error, flags};
 use nmpc_planner::Planner;
 
 const Z: f64 = -0.405;
@@ -21,9 +22,8 @@ const SPAWN_RADIUS: f64 = 0.1;
 /// How long after the spawn the wrist must have gained clearance, s.
 const T_ESCAPE: f64 = 0.5;
 
-#[test]
-fn sphere_spawned_around_the_wrist_is_left_or_the_arm_stops() {
-    let (mut c, q0) = paper_controller(deterministic(), Z);
+fn sphere_spawned_around_the_wrist_is_left_or_the_arm_stops<O: Ocp>() {
+    let (mut c, q0) = paper_controller_of::<O>(deterministic(), Z);
     let robot = c.robot().clone();
     let widened = SPAWN_RADIUS + robot.wrist_reach();
     let h = c.settings().cycle;
@@ -96,8 +96,8 @@ fn sphere_spawned_around_the_wrist_is_left_or_the_arm_stops() {
 
 /// Feeds a non-finite measurement at each of `faults` (time, value) and returns the stream the
 /// robot executes (the previous command held in a faulty cycle) and the controller's own stream.
-fn run_with_bad_measurements(faults: &[(f64, f64)], label: &str) {
-    let (mut c, q0) = paper_controller(deterministic(), Z);
+fn run_with_bad_measurements<O: Ocp>(faults: &[(f64, f64)], label: &str) {
+    let (mut c, q0) = paper_controller_of::<O>(deterministic(), Z);
     let robot = c.robot().clone();
     let h = c.settings().cycle;
     let n = (T_END / h).round() as usize;
@@ -174,23 +174,20 @@ fn run_with_bad_measurements(faults: &[(f64, f64)], label: &str) {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-#[test]
-fn non_finite_measurement_at_rest_is_rejected() {
-    run_with_bad_measurements(&[(0.2, f64::NAN), (0.3, f64::INFINITY)], "bad input at rest");
+fn non_finite_measurement_at_rest_is_rejected<O: Ocp>() {
+    run_with_bad_measurements::<O>(&[(0.2, f64::NAN), (0.3, f64::INFINITY)], "bad input at rest");
 }
 
-#[test]
-fn non_finite_measurement_mid_motion_is_rejected() {
-    run_with_bad_measurements(&[(1.0, f64::NAN), (1.5, f64::NEG_INFINITY)], "bad input mid-motion");
+fn non_finite_measurement_mid_motion_is_rejected<O: Ocp>() {
+    run_with_bad_measurements::<O>(&[(1.0, f64::NAN), (1.5, f64::NEG_INFINITY)], "bad input mid-motion");
 }
 
-#[test]
-fn impossible_deadline_stops_within_the_limits() {
+fn impossible_deadline_stops_within_the_limits<O: Ocp>() {
     let settings = ControllerSettings {
         solve_deadline: 1e-6,
         ..ControllerSettings::default()
     };
-    let (mut c, q0) = paper_controller(settings, Z);
+    let (mut c, q0) = paper_controller_of::<O>(settings, Z);
     let robot = c.robot().clone();
     let h = c.settings().cycle;
     let cycles = run_ideal(&mut c, &q0, T_END, |_, _, _| {});
@@ -228,22 +225,21 @@ fn impossible_deadline_stops_within_the_limits() {
     );
 }
 
-#[test]
-fn a_miss_mid_motion_resumes_to_the_goal_after_a_re_plan_from_rest() {
+fn a_miss_mid_motion_resumes_to_the_goal_after_a_re_plan_from_rest<O: Ocp>() {
     // The two halves, as the C API's background mode runs them: no solve from 1.0 s to 1.8 s (a
     // stalled solver thread), so the plan runs out and the arm stops; at rest, the goal is
     // planned again from there, and the motion resumes without a second stop.
-    let (mut solver, q0) = paper_controller(deterministic(), Z);
+    let (mut solver, q0) = paper_controller_of::<O>(deterministic(), Z);
     let robot = solver.robot().clone();
     let settings = solver.settings().clone();
     let planner = Planner::new(robot.clone(), settings.planner).unwrap();
-    let mut cycle = CycleController::new(robot.clone(), settings.clone(), &q0).unwrap();
+    let mut cycle = CycleController::new(robot.clone(), settings.clone(), &q0, O::WRIST).unwrap();
     let goal = goal_pose(Z);
     cycle.reset(0.0, &q0).unwrap();
     solver.reset(0.0, &q0).unwrap();
     solver.set_goal(&goal, T0, Some(DURATION)).unwrap();
     cycle.stage(solver.setup().clone());
-    let mut plan = Plan::new(&settings);
+    let mut plan = solver.empty_plan();
     let h = settings.cycle;
     let (mut q, mut commands) = (q0, Vec::new());
     let (mut stops, mut stopping, mut replanned) = (0, false, false);
@@ -281,3 +277,11 @@ fn a_miss_mid_motion_resumes_to_the_goal_after_a_re_plan_from_rest() {
     assert!(position < 1e-3, "final error {position} m");
     check_limits(robot.limits(), h, &q0, &commands).unwrap();
 }
+
+for_both_ocps!(
+    sphere_spawned_around_the_wrist_is_left_or_the_arm_stops,
+    non_finite_measurement_at_rest_is_rejected,
+    non_finite_measurement_mid_motion_is_rejected,
+    impossible_deadline_stops_within_the_limits,
+    a_miss_mid_motion_resumes_to_the_goal_after_a_re_plan_from_rest,
+);

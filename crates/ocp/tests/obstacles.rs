@@ -1,6 +1,6 @@
 //! Closed loop with an ideal joint-position-controlled robot and obstacles (issue 4): one static
 //! sphere on the path of the paper's motion, alone and with the wrist height band (10g) of the
-//! paper's Section 4.3 b.
+//! paper's Section 4.3 b. Both tests run for both OCPs (`decomposed::…`, `full::…`).
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
@@ -9,7 +9,7 @@ mod common;
 use common::*;
 use nalgebra::Vector3;
 use nmpc_kinematics::Robot;
-use nmpc_ocp::{Controller, flags};
+use nmpc_ocp::{Nmpc, flags};
 
 /// Radius of the obstacle, m (widened by the wrist reach, 0.25 m, to 0.30 m).
 const RADIUS: f64 = 0.05;
@@ -27,7 +27,7 @@ const GEOMETRY_TOL: f64 = 1e-6;
 const T_END: f64 = 3.5;
 
 /// The sphere centre: the reference wrist point at [`T_ON_PATH`], moved [`OUTWARD`] radially.
-fn sphere_center(c: &Controller) -> Vector3<f64> {
+fn sphere_center<O: Ocp>(c: &Nmpc<O>) -> Vector3<f64> {
     let p = c.reference().wrist_point(c.robot(), T_ON_PATH);
     let radial = Vector3::new(p.x, p.y, 0.0).normalize();
     p + radial * OUTWARD
@@ -45,8 +45,8 @@ struct Outcome {
     clearance: Vec<f64>,
 }
 
-fn scenario(z: f64, band: Option<(f64, f64)>) -> Outcome {
-    let (mut c, q0) = paper_controller(deterministic(), z);
+fn scenario<O: Ocp>(z: f64, band: Option<(f64, f64)>) -> Outcome {
+    let (mut c, q0) = paper_controller_of::<O>(deterministic(), z);
     let robot = c.robot().clone();
     let center = sphere_center(&c);
     let widened = RADIUS + robot.wrist_reach();
@@ -163,16 +163,14 @@ fn check_common(o: &Outcome, z: f64, label: &str) -> Vec<String> {
     failures
 }
 
-#[test]
-fn static_sphere_on_the_path_is_avoided() {
+fn static_sphere_on_the_path_is_avoided<O: Ocp>() {
     let z = -0.405;
-    let o = scenario(z, None);
+    let o = scenario::<O>(z, None);
     let failures = check_common(&o, z, "sphere");
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-#[test]
-fn height_band_is_held_with_the_sphere() {
+fn height_band_is_held_with_the_sphere<O: Ocp>() {
     // The paper's Section 4.3 b runs the motion 40 mm lower, which puts the start wrist point
     // inside the band.
     let z = -0.445;
@@ -183,7 +181,7 @@ fn height_band_is_held_with_the_sphere() {
         "start wrist z {} outside the band",
         start.z
     );
-    let o = scenario(z, Some(BAND));
+    let o = scenario::<O>(z, Some(BAND));
     let band_violation = |k: &common::Cycle| {
         let w = o.robot.wrist_point(&arm(&k.q)).z;
         (BAND.0 - w).max(w - BAND.1)
@@ -212,3 +210,8 @@ fn height_band_is_held_with_the_sphere() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+for_both_ocps!(
+    static_sphere_on_the_path_is_avoided,
+    height_band_is_held_with_the_sphere,
+);

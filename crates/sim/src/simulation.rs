@@ -1,7 +1,8 @@
 //! The closed loop: a joint-position-controlled arm stepped at the robot cycle `h` (default
 //! 4 ms), driven by the controller through its public API exactly as a user drives it. The
 //! controller is the scenario's [`ControllerMode`](nmpc_ocp::ControllerMode) (`controller.nmpc`),
-//! run through [`AnyController`]: the decomposed NMPC or a full 6-DOF baseline.
+//! built by [`ControllerMode::build`](nmpc_ocp::ControllerMode::build): the decomposed NMPC or a
+//! full 6-DOF baseline, one [`Nmpc`](nmpc_ocp::Nmpc) type over either OCP.
 //!
 //! At `t = 0` the controller is built at rest at the start configuration, given the height band,
 //! the obstacles and the goal (`set_goal(goal, t_start, duration)`). Then, for every cycle
@@ -20,7 +21,7 @@ use crate::noise::MeasurementNoise;
 use crate::scenario::{ObstacleUpdates, Scenario};
 use crate::servo::JointServo;
 use nalgebra::Vector6;
-use nmpc_ocp::{AnyController, StepInfo};
+use nmpc_ocp::StepInfo;
 use std::time::Instant;
 
 /// One cycle of a run, at time `t`.
@@ -65,7 +66,9 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
     let settings = scenario.config.controller.clone();
     let h = settings.cycle;
     let q0 = scenario.start;
-    let mut c = AnyController::new(scenario.controller_mode, scenario.config.robot.clone(), settings, &q0)
+    let mut c = scenario
+        .controller_mode
+        .build(scenario.config.robot.clone(), settings, &q0)
         .map_err(controller_error)?;
     let (z_min, z_max) = scenario.height_band;
     c.set_height_band(z_min, z_max).map_err(controller_error)?;

@@ -26,7 +26,9 @@
 //! rotation by `θ`, `|ẽ| ≈ θ/2`, costs as much as moving a point at the wrist reach by `L θ`
 //! ([`orientation_weight`]).
 
+use crate::cycle::Wrist;
 use crate::error::{Error, Result};
+use crate::horizon::HorizonOcp;
 use crate::ipopt::Point;
 use crate::problem::{
     Bounds, Grid, Layout, Sphere, check_instance, elbow_interval, finite, predict_spheres, shift_point_on,
@@ -322,29 +324,6 @@ impl FullProblem {
         });
     }
 
-    /// Reads the predicted joints `q_κ` (`k + 1`) and inputs `u_κ` (`k`) out of `x`.
-    pub fn read_solution(&self, x: &[f64], q: &mut [Vector6<f64>], u: &mut [Vector6<f64>]) {
-        let l = &self.layout;
-        for kappa in 0..=l.k {
-            q[kappa] = Vector6::from_column_slice(&x[l.q(kappa)..l.q(kappa) + N]);
-            if kappa < l.k {
-                u[kappa] = Vector6::from_column_slice(&x[l.u(kappa)..l.u(kappa) + N]);
-            }
-        }
-    }
-
-    /// The largest sphere or band slack in `x`; 0 without slacks.
-    pub fn max_slack(&self, x: &[f64]) -> f64 {
-        let l = &self.layout;
-        (1..=l.k)
-            .flat_map(|kappa| {
-                let sphere = l.has_slacks().then(|| x[l.slack(kappa)]);
-                let band = l.band_rows.then(|| x[l.band_slack(kappa)]);
-                sphere.into_iter().chain(band)
-            })
-            .fold(0.0, f64::max)
-    }
-
     /// Writes the cold initial guess into `point`: the reference's joints from `t` on, shifted to
     /// start at `q0` and kept inside the joint bounds, the inputs from their differences inside
     /// the velocity limits, and zero multipliers.
@@ -402,5 +381,74 @@ impl FullProblem {
         if kappa >= 1 && l.band_rows {
             x[l.band_slack(kappa)] = 0.0;
         }
+    }
+}
+
+/// The full OCP on the receding horizon: all six joints.
+impl HorizonOcp for FullProblem {
+    const WRIST: Wrist = Wrist::Planned;
+    type Target = (Vector3<f64>, UnitQuaternion<f64>);
+
+    fn build(robot: Robot, settings: OcpSettings) -> Result<Self> {
+        Self::new(robot, settings)
+    }
+
+    fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    fn stage_times(&self) -> &[f64] {
+        &self.grid.tau
+    }
+
+    fn blank_target() -> Self::Target {
+        (Vector3::zeros(), UnitQuaternion::identity())
+    }
+
+    fn target(robot: &Robot, reference: &Reference, t: f64) -> Self::Target {
+        let pose = reference.tool_pose(robot, t);
+        (pose.translation.vector, pose.rotation)
+    }
+
+    fn set_instance(
+        &mut self,
+        t0: f64,
+        q0: &Vector6<f64>,
+        u_prev: &[Vector6<f64>; 2],
+        targets: &[Self::Target],
+        spheres: &[Sphere],
+        band: (f64, f64),
+    ) -> Result<()> {
+        FullProblem::set_instance(self, t0, q0, u_prev, targets, spheres, band)
+    }
+
+    fn fix_first_input(&mut self, u0: &Vector6<f64>) -> Result<()> {
+        FullProblem::fix_first_input(self, u0)
+    }
+
+    fn shift_point(&self, src: &Point, dst: &mut Point, shift: usize) {
+        FullProblem::shift_point(self, src, dst, shift);
+    }
+
+    fn cold_guess(&self, reference: &Reference, t: f64, q0: &Vector6<f64>, point: &mut Point) {
+        FullProblem::cold_guess(self, reference, t, q0, point);
+    }
+
+    fn read_solution(&self, x: &[f64], q: &mut [Vector6<f64>], u: &mut [Vector6<f64>]) {
+        let l = &self.layout;
+        for kappa in 0..=l.k {
+            q[kappa] = Vector6::from_column_slice(&x[l.q(kappa)..l.q(kappa) + N]);
+            if kappa < l.k {
+                u[kappa] = Vector6::from_column_slice(&x[l.u(kappa)..l.u(kappa) + N]);
+            }
+        }
+    }
+
+    fn max_slack(&self, x: &[f64]) -> f64 {
+        self.layout.max_slack(x)
+    }
+
+    fn input_before(&self) -> Vector6<f64> {
+        self.data.u_prev[0]
     }
 }

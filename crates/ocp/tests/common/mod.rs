@@ -9,7 +9,8 @@ pub mod derivatives;
 
 use nalgebra::{Isometry3, Matrix3, Vector3, Vector6};
 use nmpc_kinematics::{JointLimits, Robot, orientation_error, pose_from_parts, same_hemisphere};
-use nmpc_ocp::ControllerSettings;
+use nmpc_ocp::ipopt::Nlp;
+use nmpc_ocp::{ControllerSettings, FullProblem, HorizonOcp, Nmpc, Problem};
 
 /// Start and goal tool positions of the paper's motion (x, y); z is per scenario.
 pub const START_XY: (f64, f64) = (0.110, -0.350);
@@ -152,22 +153,42 @@ pub struct Cycle {
     pub info: nmpc_ocp::StepInfo,
 }
 
+/// An OCP the tests run the controller over: the decomposed [`Problem`] or the [`FullProblem`]
+/// (IPOPT behind both).
+pub trait Ocp: HorizonOcp + Nlp {
+    /// For messages.
+    const NAME: &'static str;
+}
+
+impl Ocp for Problem {
+    const NAME: &'static str = "decomposed";
+}
+
+impl Ocp for FullProblem {
+    const NAME: &'static str = "full";
+}
+
 /// A controller at rest at the start of the paper's motion (tool height `z`), with the goal set.
 pub fn paper_controller(settings: ControllerSettings, z: f64) -> (nmpc_ocp::Controller, Vector6<f64>) {
+    paper_controller_of::<Problem>(settings, z)
+}
+
+/// [`paper_controller`] over the OCP `O`.
+pub fn paper_controller_of<O: Ocp>(settings: ControllerSettings, z: f64) -> (Nmpc<O>, Vector6<f64>) {
     let robot = Robot::staubli_tx2_90();
     let q0 = start_q(&robot, z);
-    let mut c = nmpc_ocp::Controller::new(robot, settings, &q0).unwrap();
+    let mut c = Nmpc::<O>::new(robot, settings, &q0).unwrap();
     c.set_goal(&goal_pose(z), T0, Some(DURATION)).unwrap();
     (c, q0)
 }
 
 /// Runs the ideal robot (measured = last command) from `q0` until the command for `until`;
 /// `before_step(controller, t, cycles so far)` runs before every step.
-pub fn run_ideal(
-    c: &mut nmpc_ocp::Controller,
+pub fn run_ideal<O: Ocp>(
+    c: &mut Nmpc<O>,
     q0: &Vector6<f64>,
     until: f64,
-    mut before_step: impl FnMut(&mut nmpc_ocp::Controller, f64, &[Cycle]),
+    mut before_step: impl FnMut(&mut Nmpc<O>, f64, &[Cycle]),
 ) -> Vec<Cycle> {
     let h = c.settings().cycle;
     let n = (until / h).round() as usize;
@@ -198,4 +219,27 @@ pub fn solve_stats(cycles: &[Cycle]) -> String {
         ms[ms.len() / 2],
         ms[ms.len() - 1]
     )
+}
+
+/// Runs each generic test `name::<O>()` for both OCPs: as `decomposed::name` and `full::name`.
+#[macro_export]
+macro_rules! for_both_ocps {
+    ($($name:ident),* $(,)?) => {
+        mod decomposed {
+            $(
+                #[test]
+                fn $name() {
+                    super::$name::<nmpc_ocp::Problem>();
+                }
+            )*
+        }
+        mod full {
+            $(
+                #[test]
+                fn $name() {
+                    super::$name::<nmpc_ocp::FullProblem>();
+                }
+            )*
+        }
+    };
 }
