@@ -528,7 +528,7 @@ fn write_file(
 }
 
 /// [`run`] for the full OCP: the [`nmpc_ocp::FullController`] in closed loop, a shadow
-/// [`FullProblem`] set up as `FullController::solve` does it.
+/// [`FullProblem`] set up as the controller's solve half does it.
 fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, repeat: usize) -> Summary {
     let (mut c, mut q) = controller::<FullProblem>(&Setup::table3(case, ControllerMode::Full, formulation, k));
     let robot = c.robot().clone();

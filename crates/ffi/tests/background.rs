@@ -4,6 +4,10 @@
 //! `step()` is run under a counting allocator: none of them allocates on the calling thread, also
 //! in the cycles that stop the arm, take a re-planned set-up, or adopt a plan of a new set-up.
 //!
+//! Every test runs for both OCPs (`controller.nmpc`): the decomposed one with the default 30 ms
+//! deadline, and the full 6-DOF one with a 50 ms deadline (its solves take about twice as long;
+//! `docs/full.md`).
+//!
 //! The tests take turns (`REAL_TIME`): IPOPT solves hold one process-wide lock, so two real-time
 //! tests at once would delay each other's solver threads.
 #![allow(clippy::unwrap_used)] // helpers outside #[test] functions
@@ -69,6 +73,26 @@ impl Stops {
     }
 }
 
+/// An OCP the tests run: its name and its configuration in background mode.
+struct Ocp {
+    name: &'static str,
+    config: &'static str,
+    /// `controller.solve_deadline`, s.
+    deadline: f64,
+}
+
+const DECOMPOSED: Ocp = Ocp {
+    name: "decomposed",
+    config: "mode = \"background\"\n",
+    deadline: 0.030,
+};
+
+const FULL: Ocp = Ocp {
+    name: "full",
+    config: "mode = \"background\"\n[controller]\nnmpc = \"full\"\nsolve_deadline = 0.05\n[ocp]\nformulation = \"direct\"\n",
+    deadline: 0.050,
+};
+
 fn real_time() -> MutexGuard<'static, ()> {
     REAL_TIME.lock().unwrap_or_else(PoisonError::into_inner)
 }
@@ -81,10 +105,9 @@ fn pace(start: Instant, i: usize) {
     }
 }
 
-#[test]
-fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon() {
+fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(ocp: &Ocp) {
     let _turn = real_time();
-    let mut ctl = Ctl::new("mode = \"background\"\n").unwrap();
+    let mut ctl = Ctl::new(ocp.config).unwrap();
     let q0 = start_q();
     let mut delays = Vec::new();
     // What the cycles after each goal reported, for the failure message.
@@ -125,26 +148,25 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon() 
         }
     }
     println!(
-        "goal delays: {:?} ms",
+        "{}: goal delays: {:?} ms",
+        ocp.name,
         delays.iter().map(|d| (d * 1e3).round()).collect::<Vec<_>>()
     );
-    assert_eq!(delays.len(), 5, "every goal moved the arm");
+    assert_eq!(delays.len(), 5, "every goal moved the arm:\n{}", traces.join("\n"));
     let worst = delays.iter().copied().fold(0.0, f64::max);
     // One solve at the deadline (30 ms) + one control horizon (40 ms); the design gives the
     // solver's lead (36 ms) plus the solve of the new goal (a few ms).
     assert!(
-        worst <= 0.070 + 1e-9,
+        worst <= ocp.deadline + 0.040 + 1e-9,
         "a goal took {worst} s to take effect:\n{}",
         traces.join("\n")
     );
 }
 
-#[cfg(feature = "fault-injection")]
-#[test]
-fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal() {
+fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal(ocp: &Ocp) {
     let _turn = real_time();
     counting::assert_counter_works();
-    let mut ctl = Ctl::new("mode = \"background\"\n").unwrap();
+    let mut ctl = Ctl::new(ocp.config).unwrap();
     let q0 = start_q();
     assert_reset(ctl.reset(0.0, &q0), &ctl);
     assert_eq!(ctl.goal(&tool_down(GOAL), T0, DURATION), NMPC_OK, "{}", ctl.error());
@@ -175,8 +197,9 @@ fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal() {
     }
     let error = goal_error(&ctl, &q, GOAL);
     println!(
-        "first stop at {first_stop:?} s, {} stop(s), {} stopping cycles, {} cycles reporting a failed \
+        "{}: first stop at {first_stop:?} s, {} stop(s), {} stopping cycles, {} cycles reporting a failed \
          solve, final error {:.4} mm",
+        ocp.name,
         stops.stops,
         stops.cycles,
         stops.failures,
@@ -202,13 +225,12 @@ fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal() {
     check_limits(Robot::staubli_tx2_90().limits(), H, &q0, &commands).unwrap();
 }
 
-#[test]
-fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal() {
+fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal(ocp: &Ocp) {
     let _turn = real_time();
     // Reversing a motion takes 11-15 iterations, about 30 ms on this machine: some solves may hit
     // the 30 ms deadline and cause a miss. This test is about the hand-over: every stop must be
     // explained by a failed solve, and the last set-up must be the one reached.
-    let mut ctl = Ctl::new("mode = \"background\"\n").unwrap();
+    let mut ctl = Ctl::new(ocp.config).unwrap();
     let q0 = start_q();
     assert_reset(ctl.reset(0.0, &q0), &ctl);
     assert_eq!(ctl.goal(&tool_down(GOAL), 0.1, DURATION), NMPC_OK, "{}", ctl.error());
@@ -244,7 +266,8 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal() {
     }
     let error = goal_error(&ctl, &q, last);
     println!(
-        "{} stop(s), {} stopping cycles, {} cycles reporting a failed solve, final error {:.4} mm",
+        "{}: {} stop(s), {} stopping cycles, {} cycles reporting a failed solve, final error {:.4} mm",
+        ocp.name,
         stops.stops,
         stops.cycles,
         stops.failures,
@@ -259,14 +282,13 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal() {
     check_limits(Robot::staubli_tx2_90().limits(), H, &q0, &commands).unwrap();
 }
 
-#[test]
-fn obstacles_re_sent_every_cycle_do_not_starve_the_plans() {
+fn obstacles_re_sent_every_cycle_do_not_starve_the_plans(ocp: &Ocp) {
     // A camera-fed cell re-sends its obstacles every cycle: one fixed sphere beside the path and
     // one moving at constant velocity, each re-sent with its centre where it is now. Every call
     // used to make a new set-up, so no plan was ever adopted (1 in 1,000 cycles, issue 17,
     // item 2). Within `controller.obstacle_tolerance` they are the same set-up.
     let _turn = real_time();
-    let mut ctl = Ctl::new("mode = \"background\"\n").unwrap();
+    let mut ctl = Ctl::new(ocp.config).unwrap();
     let q0 = start_q();
     assert_reset(ctl.reset(0.0, &q0), &ctl);
     assert_eq!(ctl.goal(&tool_down(GOAL), T0, DURATION), NMPC_OK, "{}", ctl.error());
@@ -296,7 +318,8 @@ fn obstacles_re_sent_every_cycle_do_not_starve_the_plans() {
     }
     let error = goal_error(&ctl, &q, GOAL);
     println!(
-        "re-sent obstacles: {adopted} plans adopted in 1000 cycles, {stopping} stopping cycles, final error {:.4} mm",
+        "{}: re-sent obstacles: {adopted} plans adopted in 1000 cycles, {stopping} stopping cycles, final error {:.4} mm",
+        ocp.name,
         error * 1e3
     );
     // One plan per control horizon (40 ms = 10 cycles) when nothing starves them: 100; solves
@@ -304,4 +327,46 @@ fn obstacles_re_sent_every_cycle_do_not_starve_the_plans() {
     // misses, is still open), so the bound is loose: a starved hand-over adopts one.
     assert!(adopted >= 40, "{adopted} plans adopted in 1000 cycles");
     assert!(error < 0.01, "final error {error} m");
+}
+
+#[test]
+fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon_decomposed() {
+    a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(&DECOMPOSED);
+}
+
+#[test]
+fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon_full() {
+    a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(&FULL);
+}
+
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal_decomposed() {
+    a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal(&DECOMPOSED);
+}
+
+#[cfg(feature = "fault-injection")]
+#[test]
+fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal_full() {
+    a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal(&FULL);
+}
+
+#[test]
+fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal_decomposed() {
+    set_ups_in_quick_succession_while_moving_end_at_the_last_goal(&DECOMPOSED);
+}
+
+#[test]
+fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal_full() {
+    set_ups_in_quick_succession_while_moving_end_at_the_last_goal(&FULL);
+}
+
+#[test]
+fn obstacles_re_sent_every_cycle_do_not_starve_the_plans_decomposed() {
+    obstacles_re_sent_every_cycle_do_not_starve_the_plans(&DECOMPOSED);
+}
+
+#[test]
+fn obstacles_re_sent_every_cycle_do_not_starve_the_plans_full() {
+    obstacles_re_sent_every_cycle_do_not_starve_the_plans(&FULL);
 }
