@@ -36,6 +36,14 @@
 //! new set-up to `step()` through a slot that `step()` only `try_lock`s and swaps (nothing is
 //! dropped on its side). `step()` adopts that plan a lead later, and the motion resumes.
 //!
+//! **A solve from rest runs to the end** ([`Budget::ToTheEnd`], bounded by `ocp.max_iter`): the
+//! arm is safe at rest and `step()` does not wait, so cutting the solve at the deadline would only
+//! start it again, and on a loaded machine never finish one (issue 17, item 1). Its plan starts
+//! where the last solve from rest ended (`1.25 ×` its wall time, at least the lead), so that it
+//! arrives with its whole horizon ahead. Every other solve keeps the deadline; one cut by it is
+//! carried over ([`Nmpc::solve_from`]: the next attempt goes on from its iterate) and does not
+//! count towards `max_failures`.
+//!
 //! Set-up calls (`set_goal`, `set_obstacles`, `set_height_band`) run on the caller's thread and
 //! do not wait for the solver thread: they build the new [`Setup`] (the goal is planned here, from
 //! the current command state), stage it on the step side and post a copy to the solver thread
@@ -45,7 +53,7 @@
 
 use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_ocp::{
-    CommandState, Controller, CycleController, Error, HorizonOcp, Nmpc, OcpSolver, Plan, Setup, StepInfo, flags,
+    Budget, CommandState, Controller, CycleController, Error, HorizonOcp, Nmpc, OcpSolver, Plan, Setup, StepInfo, flags,
 };
 use nmpc_planner::Planner;
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -202,6 +210,7 @@ impl Background {
             undecided: None,
             dirty: false,
             fresh: false,
+            rest_solve: 0.0,
             started: false,
         };
         let thread = std::thread::Builder::new()
@@ -446,6 +455,8 @@ struct Worker<O: HorizonOcp, S: OcpSolver<O>> {
     dirty: bool,
     /// No plan was made since the last reset.
     fresh: bool,
+    /// Wall time of the last solve from rest, s.
+    rest_solve: f64,
     started: bool,
     lead: f64,
     control_horizon: f64,
@@ -493,8 +504,9 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
         now + ((t - now) / self.cycle - 1e-6).ceil().max(0.0) * self.cycle
     }
 
-    /// The start of the next solve: where the arm will be at `t0`. `None`: nothing to do now.
-    fn next_start(&mut self) -> Option<CommandState> {
+    /// The start of the next solve (where the arm will be at `t0`) and its budget: a solve from
+    /// rest runs to the end. `None`: nothing to do now.
+    fn next_start(&mut self) -> Option<(CommandState, Budget)> {
         let snap = *self.states.read();
         let s = snap.state;
         // The fate of the undecided plan.
@@ -536,12 +548,16 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
             // arm holds still until the plan's start, a lead ahead so that it is adopted at its
             // start, except right after a reset, whose caller waits for this plan.
             None if s.is_at_rest() => {
-                let t0 = if self.fresh { s.t } else { s.t + self.lead };
+                // This solve runs to the end: start the plan when the last one from rest ended,
+                // so that it arrives with its whole horizon ahead (a late plan would leave the
+                // next solve too little of it).
+                let lead = self.lead.max(self.on_grid(0.0, 1.25 * self.rest_solve + self.cycle));
+                let t0 = if self.fresh { s.t } else { s.t + lead };
                 let start = CommandState { t: t0, ..s };
                 if !self.fresh {
                     self.replan_from_rest(&start, snap.newest);
                 }
-                return Some(start);
+                return Some((start, Budget::ToTheEnd));
             }
             // Stopping after a miss: wait for the rest state.
             None => return None,
@@ -555,7 +571,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
         if t0 <= s.t {
             return None;
         }
-        base.predict(&s, t0)
+        base.predict(&s, t0).map(|start| (start, Budget::Deadline))
     }
 
     /// After a miss the arm rests off the goal's time-indexed reference: plan the goal again from
@@ -571,9 +587,8 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
         new.reference = reference;
         new.epoch = self.shared.next_epoch();
         let copy = new.clone();
-        self.controller.install(new);
         // The reference now starts at the arm: the reference is the better guess.
-        self.controller.forget();
+        self.controller.install_replanned(new);
         // What was in the slot (an older hand-back, or a set-up `step()` swapped out) is dropped
         // here, on the solver thread.
         *lock(&self.shared.handback) = Handback {
@@ -588,7 +603,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
         if !self.started || self.shared.faulted.load(Ordering::Acquire) {
             return false;
         }
-        let Some(start) = self.next_start() else {
+        let Some((start, budget)) = self.next_start() else {
             return false;
         };
         #[cfg(feature = "fault-injection")]
@@ -598,7 +613,10 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
                 std::thread::sleep(Duration::from_micros(stall));
             }
         }
-        let (solved, _) = self.controller.solve_from(&start, &mut self.work);
+        let (solved, _) = self.controller.solve_from(&start, &mut self.work, budget);
+        if budget == Budget::ToTheEnd {
+            self.rest_solve = self.work.report().map_or(0.0, |r| r.seconds);
+        }
         if solved {
             self.history[self.next_slot].copy_from(&self.work);
             self.next_slot = (self.next_slot + 1) % HISTORY;

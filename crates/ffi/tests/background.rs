@@ -32,7 +32,8 @@ const FAILED: u32 = NMPC_FLAG_DEADLINE_HIT | NMPC_FLAG_INFEASIBLE | NMPC_FLAG_SO
 
 /// The stops of the arm and what explains each. A stop is explained by a solve that failed since
 /// the last adopted plan (its deadline, on a loaded machine), or by an injected stall; a stop
-/// that nothing explains is a plan the hand-over lost.
+/// that nothing explains is a plan the hand-over lost. The failed solve may still be running when
+/// the plan runs out: its report within `window` cycles after the stop began explains it too.
 #[derive(Default)]
 struct Stops {
     stops: usize,
@@ -46,20 +47,38 @@ struct Stops {
     /// A cold solve was reported while the arm was stopped (the goal planned again from rest).
     cold_while_stopped: bool,
     stopped: bool,
+    /// A stop not explained yet, and the cycle it began at.
+    pending: Option<usize>,
+    /// How long a report may follow the stop it explains, cycles.
+    window: usize,
 }
 
 impl Stops {
+    fn new(ocp: &Ocp) -> Self {
+        Self {
+            window: (ocp.deadline / H).ceil() as usize + 3,
+            ..Self::default()
+        }
+    }
+
     fn record(&mut self, i: usize, info: &NmpcStepInfo, excused: bool) {
         if info.flags & FAILED != 0 {
             self.failed = true;
             self.failures += 1;
+            self.pending = None;
+        }
+        if let Some(begun) = self.pending
+            && i > begun + self.window
+        {
+            self.unexplained.push(begun);
+            self.pending = None;
         }
         if info.flags & NMPC_FLAG_STOPPING != 0 {
             self.cycles += 1;
             if !self.stopped {
                 self.stops += 1;
                 if !self.failed && !excused {
-                    self.unexplained.push(i);
+                    self.pending = Some(i);
                 }
             }
             self.stopped = true;
@@ -71,6 +90,14 @@ impl Stops {
             self.failed = false;
         }
     }
+
+    /// The unexplained stops, once the run is over.
+    fn unexplained(&mut self) -> &[usize] {
+        if let Some(begun) = self.pending.take() {
+            self.unexplained.push(begun);
+        }
+        &self.unexplained
+    }
 }
 
 /// An OCP the tests run: its name and its configuration in background mode.
@@ -79,18 +106,22 @@ struct Ocp {
     config: &'static str,
     /// `controller.solve_deadline`, s.
     deadline: f64,
+    /// Duration of the paper's motion, s.
+    duration: f64,
 }
 
 const DECOMPOSED: Ocp = Ocp {
     name: "decomposed",
     config: "mode = \"background\"\n",
     deadline: 0.030,
+    duration: DURATION,
 };
 
 const FULL: Ocp = Ocp {
     name: "full",
     config: "mode = \"background\"\n[controller]\nnmpc = \"full\"\nsolve_deadline = 0.05\n[ocp]\nformulation = \"direct\"\n",
     deadline: 0.050,
+    duration: 3.0,
 };
 
 fn real_time() -> MutexGuard<'static, ()> {
@@ -124,7 +155,7 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(oc
             pace(start, i);
             let t = t_reset + i as f64 * H;
             if i == 75 {
-                assert_eq!(ctl.goal(&tool_down(GOAL), t, DURATION), NMPC_OK, "{}", ctl.error());
+                assert_eq!(ctl.goal(&tool_down(GOAL), t, ocp.duration), NMPC_OK, "{}", ctl.error());
             }
             let (s, cmd, info) = ctl.step(t, &q0);
             assert!(s.wrote_command(), "run {run}, cycle {i}: {s:?} {}", ctl.error());
@@ -169,11 +200,11 @@ fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal(ocp: &Ocp) 
     let mut ctl = Ctl::new(ocp.config).unwrap();
     let q0 = start_q();
     assert_reset(ctl.reset(0.0, &q0), &ctl);
-    assert_eq!(ctl.goal(&tool_down(GOAL), T0, DURATION), NMPC_OK, "{}", ctl.error());
+    assert_eq!(ctl.goal(&tool_down(GOAL), T0, ocp.duration), NMPC_OK, "{}", ctl.error());
     let start = Instant::now();
     let mut q = q0;
     let mut commands = Vec::new();
-    let mut stops = Stops::default();
+    let mut stops = Stops::new(ocp);
     let mut first_stop = None;
     for i in 0..1500 {
         pace(start, i);
@@ -208,13 +239,15 @@ fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal(ocp: &Ocp) 
     assert!(stops.stops > 0, "the stall caused a miss");
     assert!(!stops.stopped, "the motion resumed after the stop");
     assert!(
-        stops.unexplained.is_empty(),
+        stops.unexplained().is_empty(),
         "stops nothing explains at cycles {:?}",
-        stops.unexplained
+        stops.unexplained()
     );
     // The goal is planned again from the rest state (and solved cold from that reference) ...
+    // (A solve cut by its deadline before the stop is carried over to the re-planned goal
+    // instead, warm.)
     assert!(
-        stops.cold_while_stopped,
+        stops.cold_while_stopped || stops.failures > 0,
         "no cold solve from the rest state: the goal was not re-planned"
     );
     // ... so the catch-up costs no second miss, unless solves failed (a loaded machine).
@@ -233,7 +266,12 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal(ocp: &Ocp) {
     let mut ctl = Ctl::new(ocp.config).unwrap();
     let q0 = start_q();
     assert_reset(ctl.reset(0.0, &q0), &ctl);
-    assert_eq!(ctl.goal(&tool_down(GOAL), 0.1, DURATION), NMPC_OK, "{}", ctl.error());
+    assert_eq!(
+        ctl.goal(&tool_down(GOAL), 0.1, ocp.duration),
+        NMPC_OK,
+        "{}",
+        ctl.error()
+    );
     let away = NmpcSphere {
         center: [-1.5, 1.5, 1.0],
         velocity: [0.0; 3],
@@ -243,7 +281,7 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal(ocp: &Ocp) {
     let start = Instant::now();
     let mut q = q0;
     let mut commands = Vec::new();
-    let mut stops = Stops::default();
+    let mut stops = Stops::new(ocp);
     for i in 0..1250 {
         pace(start, i);
         let t = i as f64 * H;
@@ -274,9 +312,9 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal(ocp: &Ocp) {
         error * 1e3
     );
     assert!(
-        stops.unexplained.is_empty(),
+        stops.unexplained().is_empty(),
         "stops no failed solve explains (a plan lost in the hand-over) at cycles {:?}",
-        stops.unexplained
+        stops.unexplained()
     );
     assert!(error < 1e-3, "final error {error} m from the last goal");
     check_limits(Robot::staubli_tx2_90().limits(), H, &q0, &commands).unwrap();
@@ -291,7 +329,7 @@ fn obstacles_re_sent_every_cycle_do_not_starve_the_plans(ocp: &Ocp) {
     let mut ctl = Ctl::new(ocp.config).unwrap();
     let q0 = start_q();
     assert_reset(ctl.reset(0.0, &q0), &ctl);
-    assert_eq!(ctl.goal(&tool_down(GOAL), T0, DURATION), NMPC_OK, "{}", ctl.error());
+    assert_eq!(ctl.goal(&tool_down(GOAL), T0, ocp.duration), NMPC_OK, "{}", ctl.error());
     let fixed = NmpcSphere {
         center: [0.9, -0.6, 0.2],
         velocity: [0.0; 3],

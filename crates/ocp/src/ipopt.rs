@@ -12,7 +12,10 @@
 //!   next intermediate callback stops IPOPT (`UserRequestedStop`), and the outcome is reported as
 //!   [`SolveStatus::CallbackPanicked`];
 //! * the wall-clock deadline is checked in the intermediate callback, once per iteration
-//!   (3.11.9's `max_cpu_time` accumulates across re-solves and measures CPU time);
+//!   (3.11.9's `max_cpu_time` accumulates across re-solves and measures CPU time), so a solve
+//!   may end up to one iteration past it. (Stopping before an iteration that would end past the
+//!   deadline was tried and measured worse: background solves of the decomposed OCP at 4 ms per
+//!   iteration were cut at 7 iterations and converged no more; `docs/ocp.md`.)
 //! * solves are serialised process-wide by [`SOLVER_LOCK`]: MUMPS in 3.11.9 is not safe to call
 //!   from two threads at once;
 //! * no options file is read (`option_file_name` is empty): a stray `ipopt.opt` in the working

@@ -38,7 +38,7 @@ pub use error::{Error, Result};
 pub use full::{ControllerMode, FullController, FullProblem};
 pub use horizon::{HorizonOcp, OcpSolver};
 pub use ipopt::solver_options;
-pub use nmpc::{Controller, ControllerSettings, DynController, Nmpc, StepInfo, flags};
+pub use nmpc::{Budget, Controller, ControllerSettings, DynController, Nmpc, StepInfo, flags};
 pub use orientation::OrientationController;
 pub use problem::{Instance, Problem, Sphere};
 pub use reference::{Reference, SampledTrajectory};

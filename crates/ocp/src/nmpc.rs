@@ -314,10 +314,27 @@ struct SolveCore<O: HorizonOcp, S: OcpSolver<O>> {
     /// The last adopted solve's primal-dual point and its start time.
     good_point: Option<Point>,
     good_t0: f64,
+    /// The last iterate of a solve cut by its deadline, its start time and set-up epoch: the next
+    /// attempt for the same set-up goes on from it ([`Budget`], module docs).
+    carry: Point,
+    carry_t0: f64,
+    carry_epoch: Option<u64>,
     reference_buffer: Vec<O::Target>,
     failures: u32,
     next_id: u64,
     report_seq: u64,
+}
+
+/// How long one solve may run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Budget {
+    /// Until `controller.solve_deadline`: every solve in synchronous mode (a longer one would
+    /// block `step()`), and every solve of a moving arm.
+    Deadline,
+    /// To the end (`ocp.max_iter`): a solve from rest in background mode. An arm at rest is
+    /// safe and `step()` does not wait for the solver thread, so nothing forces the solve to be
+    /// cut; cutting it would only start the same solve again.
+    ToTheEnd,
 }
 
 /// Slack above which a sphere or band constraint counts as violated (m² for a sphere, m for the
@@ -352,6 +369,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
         settings.validate()?;
         let planner = Planner::new(robot.clone(), settings.planner)?;
         let solver = S::build(O::build(robot.clone(), settings.ocp)?, &settings.ocp)?;
+        let carry = solver.point().clone();
         let cycle = CycleController::new(robot.clone(), settings.clone(), q, O::WRIST)?;
         let k = settings.ocp.intervals + settings.ocp.tail_intervals;
         let mut c = Self {
@@ -363,6 +381,9 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
                 solver,
                 good_point: None,
                 good_t0: 0.0,
+                carry,
+                carry_t0: 0.0,
+                carry_epoch: None,
                 reference_buffer: vec![O::blank_target(); k],
                 failures: 0,
                 next_id: 1,
@@ -438,6 +459,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
     /// Forgets the warm start: the next solve starts cold.
     pub fn forget(&mut self) {
         self.core.good_point = None;
+        self.core.carry_epoch = None;
         self.core.failures = 0;
     }
 
@@ -517,8 +539,10 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
             // A miss stopped the arm: plan the goal again from here (as the background mode does).
             let start = CommandState { t, ..state };
             if let Some(reference) = self.cycle.setup().replanned_from_rest(&self.planner, &start) {
-                self.next_epoch().reference = reference;
-                self.forget();
+                let mut setup = self.cycle.setup().clone();
+                setup.reference = reference;
+                setup.epoch += 1;
+                self.install_replanned(setup);
                 self.next_solve = t;
             }
         }
@@ -527,7 +551,9 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
                 t,
                 ..self.cycle.state()
             };
-            let (adopted, _) = self.core.solve(self.cycle.setup(), &state, &mut self.plan);
+            let (adopted, _) = self
+                .core
+                .solve(self.cycle.setup(), &state, &mut self.plan, Budget::Deadline);
             let s = &self.core.settings;
             self.next_solve = t + if adopted { s.control_horizon } else { s.cycle };
         }
@@ -535,17 +561,31 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
     }
 
     /// Solves the OCP for the current set-up from the command `state` (its time is the start of
-    /// the horizon). Always writes the report into `out` (a new [`Plan::report_seq`]); on success
-    /// also the solution, a new id, `from = state.plan` and the set-up's epoch. Returns whether the
-    /// solution was adopted, and the flags of the solve.
-    pub fn solve_from(&mut self, state: &CommandState, out: &mut Plan) -> (bool, u32) {
-        self.core.solve(self.cycle.setup(), state, out)
+    /// the horizon) within `budget`. Always writes the report into `out` (a new
+    /// [`Plan::report_seq`]); on success also the solution, a new id, `from = state.plan` and the
+    /// set-up's epoch. Returns whether the solution was adopted, and the flags of the solve.
+    pub fn solve_from(&mut self, state: &CommandState, out: &mut Plan, budget: Budget) -> (bool, u32) {
+        self.core.solve(self.cycle.setup(), state, out, budget)
+    }
+
+    /// Replaces the set-up by `setup`, the goal planned again from the rest state after a miss
+    /// ([`Setup::replanned_from_rest`]): the warm start is forgotten (the reference now starts at
+    /// the arm and is the better guess), but the iterate of a solve cut by its deadline for the
+    /// set-up replaced is kept for `setup`, which differs from it only by the time that passed.
+    pub fn install_replanned(&mut self, setup: Setup) {
+        let carried = self.core.carry_epoch == Some(self.cycle.setup().epoch);
+        let epoch = setup.epoch;
+        self.install(setup);
+        self.forget();
+        if carried {
+            self.core.carry_epoch = Some(epoch);
+        }
     }
 }
 
 impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
-    fn solve(&mut self, setup: &Setup, state: &CommandState, out: &mut Plan) -> (bool, u32) {
-        let (adopted, flags, report) = self.run(setup, state, out);
+    fn solve(&mut self, setup: &Setup, state: &CommandState, out: &mut Plan, budget: Budget) -> (bool, u32) {
+        let (adopted, flags, report) = self.run(setup, state, out, budget);
         self.report_seq += 1;
         out.report_seq = self.report_seq;
         out.report = report.or(out.report);
@@ -554,7 +594,13 @@ impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
         (adopted, flags)
     }
 
-    fn run(&mut self, setup: &Setup, state: &CommandState, out: &mut Plan) -> (bool, u32, Option<SolveReport>) {
+    fn run(
+        &mut self,
+        setup: &Setup,
+        state: &CommandState,
+        out: &mut Plan,
+        budget: Budget,
+    ) -> (bool, u32, Option<SolveReport>) {
         let mut flags = 0;
         let t = state.t;
         let dt = self.settings.ocp.dt;
@@ -583,14 +629,22 @@ impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
         if set.and_then(|()| ocp.fix_first_input(&(u1 + a * dt))).is_err() {
             return (false, flags::SOLVER_FAILED, None);
         }
-        let warm = match &self.good_point {
-            Some(good) if self.failures < self.settings.max_failures => {
-                let shift = ((t - self.good_t0) / dt).round().max(0.0) as usize;
-                let (ocp, target) = self.solver.ocp_and_point_mut();
-                ocp.shift_point(good, target, shift);
-                true
+        let warm = if self.carry_epoch == Some(setup.epoch) {
+            // The last solve for this set-up was cut by its deadline: go on from its iterate.
+            let shift = ((t - self.carry_t0) / dt).round().max(0.0) as usize;
+            let (ocp, target) = self.solver.ocp_and_point_mut();
+            ocp.shift_point(&self.carry, target, shift);
+            true
+        } else {
+            match &self.good_point {
+                Some(good) if self.failures < self.settings.max_failures => {
+                    let shift = ((t - self.good_t0) / dt).round().max(0.0) as usize;
+                    let (ocp, target) = self.solver.ocp_and_point_mut();
+                    ocp.shift_point(good, target, shift);
+                    true
+                }
+                _ => false,
             }
-            _ => false,
         };
         if !warm {
             flags |= flags::COLD_START;
@@ -598,12 +652,25 @@ impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
             let (ocp, point) = self.solver.ocp_and_point_mut();
             ocp.cold_guess(&setup.reference, t, &state.q, point);
         }
-        let report = self.solver.solve(warm, deadline(&self.settings));
+        let deadline = match budget {
+            Budget::Deadline => deadline(&self.settings),
+            Budget::ToTheEnd => None,
+        };
+        let report = self.solver.solve(warm, deadline);
+        self.carry_epoch = None;
         match report.status {
             SolveStatus::Converged | SolveStatus::Acceptable => {
                 self.adopt(t, state.plan, setup.epoch, out);
                 self.failures = 0;
                 (true, flags, Some(report))
+            }
+            SolveStatus::DeadlineHit => {
+                // Not a failure of the method: the work is kept for the next attempt, and a loaded
+                // machine does not force cold starts, which would be slower still.
+                self.carry.copy_from(self.solver.point());
+                self.carry_t0 = t;
+                self.carry_epoch = Some(setup.epoch);
+                (false, flags | flags::DEADLINE_HIT, Some(report))
             }
             status => {
                 self.failures += 1;

@@ -10,7 +10,7 @@ mod common;
 
 use common::*;
 use nalgebra::{Vector3, Vector6};
-use nmpc_ocp::{CommandState, ControllerSettings, CycleController, Error, flags};
+use nmpc_ocp::{Budget, CommandState, ControllerSettings, CycleController, Error, flags};
 use nmpc_planner::Planner;
 
 const Z: f64 = -0.405;
@@ -258,7 +258,7 @@ fn a_miss_mid_motion_resumes_to_the_goal_after_a_re_plan_from_rest<O: Ocp>() {
         }
         let stalled = (1.0..1.8).contains(&t);
         if !stalled && (i % 10 == 0 || stopped) {
-            solver.solve_from(&state, &mut plan);
+            solver.solve_from(&state, &mut plan, Budget::Deadline);
         }
         let (cmd, info) = cycle.step(t, &q, Some(&plan)).unwrap();
         let now_stopping = info.flags & flags::STOPPING != 0;

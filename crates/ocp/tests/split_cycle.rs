@@ -10,7 +10,7 @@ mod common;
 mod counting;
 
 use common::*;
-use nmpc_ocp::{CycleController, FullProblem, Problem};
+use nmpc_ocp::{Budget, CycleController, FullProblem, Problem};
 
 #[test]
 fn the_cycle_half_makes_no_rust_allocation_and_reaches_the_goal() {
@@ -46,7 +46,7 @@ fn run<O: Ocp>() {
         // so that the last plan runs out and the cycle half stops the arm.
         if i % 10 == 0 && t < 2.6 {
             let state = cycle.state();
-            let (ok, _) = solver.solve_from(&state, &mut plan);
+            let (ok, _) = solver.solve_from(&state, &mut plan, Budget::Deadline);
             assert!(ok, "{}: solve at {t} s", O::NAME);
         }
         let measure = t > 0.2;
