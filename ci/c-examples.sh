@@ -3,8 +3,9 @@
 #  1. the committed header is what the pinned cbindgen generates (fails on any difference);
 #  2. ci/install.sh into a temporary prefix; the examples build against it through pkg-config
 #     with -Wall -Wextra -Werror (gcc, g++), shared and static;
-#  3. the C example (both modes) and the C++ example run under AddressSanitizer + UBSan, with
-#     leak detection, and must report nothing;
+#  3. the C example (both modes; and the full 6-DOF controller in background mode) and the C++
+#     example run, then under AddressSanitizer + UBSan, with leak detection, and must report
+#     nothing;
 #  4. the real-time proof: zero heap allocations in step() (background mode, after warm-up) and
 #     its latency over 100,000 calls (examples/c/rt_step.c);
 #  5. the fuzz targets under libFuzzer (cargo fuzz, coverage-guided; on stable Rust with
@@ -60,6 +61,15 @@ echo "== run"
 "$WORK/paper_motion" synchronous
 "$WORK/paper_motion_static" synchronous
 "$WORK/paper_motion_cpp"
+
+# The full 6-DOF controller through the same library, in background mode (issue 13): the paper's
+# motion must reach its goal. The direct formulation with a 50 ms deadline (its solves take 4-8 ms
+# per IPOPT iteration here; the paper's formulation, at 8 ms, does not keep up in real time:
+# docs/full.md).
+sed -e 's/^nmpc = "decomposed"/nmpc = "full"/' -e 's/^solve_deadline = inf.*/solve_deadline = 0.05/' \
+    -e 's/^formulation = "differential"/formulation = "direct"/' config/deterministic.toml > "$WORK/full_background.toml"
+grep -q '^nmpc = "full"' "$WORK/full_background.toml"
+"$WORK/paper_motion" background "$WORK/full_background.toml"
 
 echo "== run under AddressSanitizer + UBSan (leak detection on)"
 # IPOPT is several times slower under ASan (it allocates in every iteration): no wall-clock

@@ -215,3 +215,48 @@ for_both_ocps!(
     static_sphere_on_the_path_is_avoided,
     height_band_is_held_with_the_sphere,
 );
+
+/// Issue 17, item 1, in synchronous mode: the sphere on the path with the real 30 ms deadline.
+/// Solves next to it need more than the deadline; before the fix each cut solve counted towards
+/// `max_failures`, which forced cold starts, slower still: 12 solves adopted in 8 s, the arm
+/// stopped for good 0.998 m from its goal (measured, same run as the 193 below). A cut solve is
+/// now carried over and does not count, so the arm gets going and reaches the goal (measured: 193
+/// adopted, at the goal after 2.3 s; with a 15 ms deadline after 7.2 s). Decomposed only: the full
+/// OCP's solves take several times the deadline on these machines (`docs/full.md`).
+#[test]
+fn the_real_deadline_next_to_the_sphere_still_reaches_the_goal() {
+    let settings = nmpc_ocp::ControllerSettings::default();
+    assert_eq!(settings.solve_deadline, 0.030);
+    let z = -0.405;
+    let (mut c, q0) = paper_controller_of::<nmpc_ocp::Problem>(settings, z);
+    let robot = c.robot().clone();
+    let center = sphere_center(&c);
+    c.set_obstacles(0.0, &[(center, Vector3::zeros(), RADIUS)]).unwrap();
+    let cycles = run_ideal(&mut c, &q0, 10.0, |_, _, _| {});
+    let count = |f: u32| cycles.iter().filter(|k| k.info.flags & f != 0).count();
+    let adopted = cycles.iter().filter(|k| k.info.solved).count();
+    let at_goal = cycles
+        .iter()
+        .find(|k| pose_errors(&robot, &k.q, &goal_pose(z)).0 < 1e-3)
+        .map(|k| k.t);
+    let (p_err, _) = pose_errors(&robot, &cycles.last().unwrap().q, &goal_pose(z));
+    println!(
+        "[real deadline] adopted {adopted}, DEADLINE_HIT {}, STOPPING {}, COLD {} of {} cycles; at the goal from {at_goal:?} s; final error {:.4} mm",
+        count(flags::DEADLINE_HIT),
+        count(flags::STOPPING),
+        count(flags::COLD_START),
+        cycles.len(),
+        p_err * 1e3
+    );
+    let commands: Vec<_> = cycles.iter().map(|k| k.q).collect();
+    check_limits(robot.limits(), deterministic().cycle, &q0, &commands).unwrap();
+    let clearance = cycles
+        .iter()
+        .map(|k| (robot.wrist_point(&arm(&k.q)) - center).norm() - (RADIUS + robot.wrist_reach()))
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        clearance >= -GEOMETRY_TOL,
+        "the wrist entered the sphere: {clearance} m"
+    );
+    assert!(p_err < 1e-3, "final error {p_err} m");
+}
