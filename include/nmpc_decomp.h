@@ -356,6 +356,19 @@ enum NmpcStatus nmpc_ik(const struct NmpcController *ctl,
                         double *solutions,
                         size_t *n);
 
+#if defined(NMPC_FAULT_INJECTION)
+// Test hook (not part of the C API; only in a library built with the cargo feature
+// `fault-injection`, declared when `NMPC_FAULT_INJECTION` is defined): in background mode the
+// solver thread sleeps `seconds` before its next solve, a stalled solver. No effect in
+// synchronous mode. For `ci/soak.sh`.
+//
+// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (negative or not finite).
+//
+// # Safety
+// `ctl` is NULL or a live handle used by no other thread.
+enum NmpcStatus nmpc_test_stall_solver(struct NmpcController *ctl, double seconds);
+#endif
+
 #ifdef __cplusplus
 }  // extern "C"
 #endif  // __cplusplus

@@ -653,3 +653,27 @@ pub unsafe extern "C" fn nmpc_ik(
         }
     })
 }
+
+/// Test hook (not part of the C API; only in a library built with the cargo feature
+/// `fault-injection`, declared when `NMPC_FAULT_INJECTION` is defined): in background mode the
+/// solver thread sleeps `seconds` before its next solve, a stalled solver. No effect in
+/// synchronous mode. For `ci/soak.sh`.
+///
+/// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (negative or not finite).
+///
+/// # Safety
+/// `ctl` is NULL or a live handle used by no other thread.
+#[cfg(feature = "fault-injection")]
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn nmpc_test_stall_solver(ctl: *mut NmpcController, seconds: f64) -> NmpcStatus {
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        with(ctl, false, |c| {
+            if !(seconds.is_finite() && seconds >= 0.0) {
+                return Err(Fail::new(NMPC_ERR_INVALID_INPUT, "seconds must be finite and >= 0"));
+            }
+            c.stall_solver(seconds);
+            Ok(NMPC_OK)
+        })
+    }
+}

@@ -194,6 +194,7 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(oc
     );
 }
 
+#[cfg(feature = "fault-injection")]
 fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal(ocp: &Ocp) {
     let _turn = real_time();
     counting::assert_counter_works();
