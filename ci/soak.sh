@@ -7,20 +7,20 @@
 #
 #   bash ci/soak.sh [N] [SEED]
 #
-# The library is built with the test hooks (cargo feature fault-injection) into its own target
-# folder, so the shipped build (ci/install.sh) never carries them. Exits non-zero when either
-# mode fails its checks or crashes.
+# The library is built with the test hooks (cargo feature fault-injection) and copied out at once;
+# the next ci/install.sh rebuilds the shipped one without them (only nmpc-ffi recompiles).
+# Exits non-zero when either mode fails its checks or crashes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 N=${1:-20000}
 SEED=${2:-1}
-TARGET=target/soak
+TARGET=target
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
 
-echo "== soak: build libnmpc_decomp with the test hooks ($TARGET)"
-CARGO_TARGET_DIR=$TARGET cargo build --release --locked -p nmpc-ffi --features fault-injection
+echo "== soak: build libnmpc_decomp with the test hooks"
+cargo build --release --locked -p nmpc-ffi --features fault-injection
 # The library's soname is libnmpc_decomp.so.0 (ci/install.sh makes the same links).
 mkdir -p "$WORK/lib"
 cp "$TARGET/release/libnmpc_decomp.so" "$WORK/lib/"

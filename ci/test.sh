@@ -26,3 +26,8 @@ cargo test --workspace --locked --features nmpc-ffi/fault-injection
 
 echo "== C ABI: header, install, C/C++ examples under ASan+UBSan, real-time proof"
 bash ci/c-examples.sh
+
+# Both modes through libnmpc_decomp.so under random goals, obstacles, bad input, resets, jitter
+# and solver stalls (issue 17; docs/c-api.md reports a longer run).
+echo "== soak: ${SOAK_CYCLES:-20000} cycles per mode"
+bash ci/soak.sh "${SOAK_CYCLES:-20000}"

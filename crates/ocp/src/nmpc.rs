@@ -290,7 +290,7 @@ impl Solution {
 }
 
 /// The receding-horizon NMPC of one robot, generic over the OCP `O` (the decomposed OCP (10),
-/// [`Controller`], or the full one, [`FullController`](crate::FullController)) and the solver
+/// [`Controller`], or the full one, [`FullController`]) and the solver
 /// `S` behind it (IPOPT by default): the solve half (the OCP and its warm starts) and the cycle
 /// half ([`CycleController`]) that follows the adopted [`Plan`].
 pub struct Nmpc<O: HorizonOcp, S: OcpSolver<O> = Solver<O>> {
