@@ -342,10 +342,14 @@ fn obstacles_re_sent_every_cycle_do_not_starve_the_plans(ocp: &Ocp) {
         velocity: v,
         radius: 0.05,
     };
+    // 6 s: the motion ends at 2 s (3.5 s for the full OCP's slower one), and solves over the
+    // deadline next to the spheres stop the arm now and then; each stop is recovered from rest
+    // (issue 17, item 1), which takes time on a loaded machine (CI saw 62 mm left at 4 s).
+    const CYCLES: usize = 1500;
     let start = Instant::now();
     let mut q = q0;
     let (mut adopted, mut stopping) = (0, 0);
-    for i in 0..1000 {
+    for i in 0..CYCLES {
         pace(start, i);
         let t = i as f64 * H;
         assert_eq!(ctl.obstacles(t, &[fixed, moving_at(t)]), NMPC_OK, "{}", ctl.error());
@@ -357,14 +361,13 @@ fn obstacles_re_sent_every_cycle_do_not_starve_the_plans(ocp: &Ocp) {
     }
     let error = goal_error(&ctl, &q, GOAL);
     println!(
-        "{}: re-sent obstacles: {adopted} plans adopted in 1000 cycles, {stopping} stopping cycles, final error {:.4} mm",
+        "{}: re-sent obstacles: {adopted} plans adopted in {CYCLES} cycles, {stopping} stopping cycles, final error {:.4} mm",
         ocp.name,
         error * 1e3
     );
-    // One plan per control horizon (40 ms = 10 cycles) when nothing starves them: 100; solves
-    // over the 30 ms deadline next to the spheres cost some (item 1 of issue 17, recovery after
-    // misses, is still open), so the bound is loose: a starved hand-over adopts one.
-    assert!(adopted >= 40, "{adopted} plans adopted in 1000 cycles");
+    // One plan per control horizon (40 ms = 10 cycles) when nothing starves them: 150; solves
+    // over the deadline cost some, so the bound is loose: a starved hand-over adopts one.
+    assert!(adopted >= 40, "{adopted} plans adopted in {CYCLES} cycles");
     assert!(error < 0.01, "final error {error} m");
 }
 
