@@ -108,6 +108,11 @@ struct Ocp {
     deadline: f64,
     /// Duration of the paper's motion, s.
     duration: f64,
+    /// Longest time from a goal to the first command that moves, s: a lead, a solve at its
+    /// deadline and a cycle for the decomposed OCP (30 ms deadline + 40 ms); the full OCP's
+    /// first solve of a goal takes 5-15 IPOPT iterations of 4-8 ms, one more control horizon
+    /// (measured: 64 ms in 10 of 10 goals, once 100 ms).
+    goal_delay: f64,
 }
 
 const DECOMPOSED: Ocp = Ocp {
@@ -115,6 +120,7 @@ const DECOMPOSED: Ocp = Ocp {
     config: "mode = \"background\"\n",
     deadline: 0.030,
     duration: DURATION,
+    goal_delay: 0.070,
 };
 
 const FULL: Ocp = Ocp {
@@ -122,6 +128,7 @@ const FULL: Ocp = Ocp {
     config: "mode = \"background\"\n[controller]\nnmpc = \"full\"\nsolve_deadline = 0.05\n[ocp]\nformulation = \"direct\"\n",
     deadline: 0.050,
     duration: 3.0,
+    goal_delay: 0.130,
 };
 
 fn real_time() -> MutexGuard<'static, ()> {
@@ -185,10 +192,10 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(oc
     );
     assert_eq!(delays.len(), 5, "every goal moved the arm:\n{}", traces.join("\n"));
     let worst = delays.iter().copied().fold(0.0, f64::max);
-    // One solve at the deadline (30 ms) + one control horizon (40 ms); the design gives the
-    // solver's lead (36 ms) plus the solve of the new goal (a few ms).
+    // The design gives the decomposed OCP the solver's lead (36 ms) plus the solve of the new
+    // goal (a few ms); `goal_delay` allows a solve at its deadline and a control horizon.
     assert!(
-        worst <= ocp.deadline + 0.040 + 1e-9,
+        worst <= ocp.goal_delay + 1e-9,
         "a goal took {worst} s to take effect:\n{}",
         traces.join("\n")
     );
@@ -283,7 +290,9 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal(ocp: &Ocp) {
     let mut q = q0;
     let mut commands = Vec::new();
     let mut stops = Stops::new(ocp);
-    for i in 0..1250 {
+    // 8 s: each shortest-duration goal runs at a limit, and on a loaded machine its solves miss
+    // and the arm is recovered from rest more than once (CI saw the full arm 120 mm short at 5 s).
+    for i in 0..2000 {
         pace(start, i);
         let t = i as f64 * H;
         // Mid-motion, set-ups one or two cycles apart, each replacing the one before before a
