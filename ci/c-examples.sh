@@ -73,9 +73,13 @@ grep -q '^nmpc = "full"' "$WORK/full_background.toml"
 
 echo "== run under AddressSanitizer + UBSan (leak detection on)"
 # IPOPT is several times slower under ASan (it allocates in every iteration): no wall-clock
-# deadline in synchronous mode, and a 0.5 s deadline in background mode (the solver thread then
-# plans 56 ms ahead: the lead is capped at half the fine horizon).
-sed 's/^solve_deadline = inf.*/solve_deadline = 0.5/' config/deterministic.toml > "$WORK/asan_background.toml"
+# deadline in synchronous mode; in background mode a 0.5 s deadline and 20 ms intervals (the
+# lead is capped at half the fine horizon: 104 ms with a 200 ms fine horizon, against ASan solves
+# of 85-110 ms here; with 10 ms intervals the lead is 56 ms, every plan came late, and the arm
+# ended 0.87-1.0 m from its goal in 6 runs on 2026-12-17, also with the code of 00a2fa3).
+sed -e 's/^solve_deadline = inf.*/solve_deadline = 0.5/' -e 's/^dt = 0.01 .*/dt = 0.02/' \
+    config/deterministic.toml > "$WORK/asan_background.toml"
+grep -q '^dt = 0.02' "$WORK/asan_background.toml"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:exitcode=86
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 "$WORK/paper_motion_asan" synchronous config/deterministic.toml
