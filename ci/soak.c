@@ -5,7 +5,8 @@
  *  - goal changes: random poses from random joint configurations inside the bounds (planned
  *    with a duration of 1-3 s, or the shortest within the limits), one every 8 s;
  *  - obstacles that appear, move at constant velocity, disappear, and are re-sent every cycle
- *    (a camera-fed cell); spawned at least 0.6 m from the tool and from the goal;
+ *    (a camera-fed cell; an empty set is re-sent too); spawned at least 0.6 m from the tool and
+ *    from the goal, in the first 5 s of half of the goal windows (chosen at random);
  *  - height band changes (none, or a wide band);
  *  - resets (at the command, while the arm is at rest, as a cell does after a stop);
  *  - bursts of bad input: NaN or inf in the measurement, a NaN time, NULL pointers;
@@ -19,11 +20,12 @@
  * inside step() (a malloc interposer, as in examples/c/rt_step.c), the goals reached against the
  * goals reachable, and the longest stop (consecutive STOPPING cycles).
  *
- * A goal is reachable when set_goal accepted it, and no obstacle was present and no reset came
- * during its 8 s window (an obstacle between the arm and the goal can hold the wrist in a local
- * minimum of the tracking cost: the NMPC is a local planner). It is reached when the tool is
- * within 1 mm of it at the end of its window. Goals with obstacles in their window are counted
- * apart, as obstructed, with how many of them were reached.
+ * A goal is reachable when set_goal accepted it, no obstacle was present during its 8 s window
+ * (an obstacle between the arm and the goal can hold the wrist in a local minimum of the tracking
+ * cost: the NMPC is a local planner), and no reset came before the tool was within 1 mm of it (a
+ * reset forgets the goal; one after the arrival leaves the arm there). It is reached when the tool
+ * is within 1 mm of it at the end of its window. The other goals are counted apart, as
+ * obstructed, with how many of them were reached.
  *
  *   soak synchronous|background N [SEED [-v]]     (-v: one line per goal)
  *
@@ -41,52 +43,8 @@
 
 #include "nmpc_decomp.h"
 
-/* ---- the interposer (examples/c/rt_step.c) ------------------------------------------------ */
-extern void *__libc_malloc(size_t);
-extern void *__libc_calloc(size_t, size_t);
-extern void *__libc_realloc(void *, size_t);
-extern void *__libc_memalign(size_t, size_t);
-extern void __libc_free(void *);
-
-static __thread int counting;
-static __thread long allocations;
-
-#define COUNT()                  \
-  do {                           \
-    if (counting) ++allocations; \
-  } while (0)
-
-void *malloc(size_t n) {
-  COUNT();
-  return __libc_malloc(n);
-}
-void *calloc(size_t n, size_t m) {
-  COUNT();
-  return __libc_calloc(n, m);
-}
-void *realloc(void *p, size_t n) {
-  COUNT();
-  return __libc_realloc(p, n);
-}
-void free(void *p) {
-  COUNT();
-  __libc_free(p);
-}
-void *memalign(size_t a, size_t n) {
-  COUNT();
-  return __libc_memalign(a, n);
-}
-void *aligned_alloc(size_t a, size_t n) {
-  COUNT();
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void **p, size_t a, size_t n) {
-  COUNT();
-  void *r = __libc_memalign(a, n);
-  if (!r) return 12; /* ENOMEM */
-  *p = r;
-  return 0;
-}
+/* The heap-call counter: the interposer. */
+#include "../examples/c/heap_counter.h"
 
 /* ---- the robot's limits, from crates/kinematics/robots/staubli_tx2_90.toml ------------------
  * Position bounds and velocities of the data sheet (degrees); acceleration 2.5 x velocity per
@@ -221,7 +179,8 @@ int main(int argc, char **argv) {
   Obstacle obstacles[MAX_OBSTACLES];
   int n_obstacles = 0;
   double goal[16] = {0}, goal_p[3] = {0};
-  int goal_active = 0, obstructed = 0;
+  int goal_active = 0, obstructed = 0, clear_window = 1;
+  long win_degraded = 0, win_stopping = 0;
   long next_goal = 50, goal_end = -1, at_rest = 0, bad_burst = 0, bad_kind = 0;
   double t = 0.0;
   struct timespec wall;
@@ -246,12 +205,14 @@ int main(int argc, char **argv) {
       if (reachable && error < 1e-3) ++st.goals_reached;
       if (!reachable && error < 1e-3) ++st.obstructed_reached;
       if (verbose)
-        printf("  goal window ending at cycle %ld: %s, error %.3f mm, at rest for %ld cycles\n", i,
-               reachable ? "reachable" : "obstructed", error * 1e3, at_rest);
+        printf("  goal window ending at cycle %ld: %s, error %.3f mm, at rest for %ld cycles; %ld degraded, %ld "
+               "stopping\n",
+               i, reachable ? "reachable" : "obstructed", error * 1e3, at_rest, win_degraded, win_stopping);
       if (reachable && error >= 1e-3 && st.goals_reachable - st.goals_reached <= 5)
         fprintf(stderr, "cycle %ld: goal (%.3f, %.3f, %.3f) missed by %.2f mm\n", i, goal_p[0], goal_p[1], goal_p[2],
                 error * 1e3);
       goal_active = 0;
+      win_degraded = win_stopping = 0;
     }
 
     /* A new goal every 8 s: random joints inside the bounds, the tool pose there. */
@@ -262,6 +223,11 @@ int main(int argc, char **argv) {
       const double duration = chance(0.25) ? 0.0 : uniform(1.0, 3.0);
       s = nmpc_controller_set_goal(ctl, goal, t, duration);
       add_status(&st, s);
+      if (verbose)
+        printf("  goal at cycle %ld: from q = [%.6f %.6f %.6f %.6f %.6f %.6f] to q = [%.6f %.6f %.6f %.6f %.6f "
+               "%.6f] in %.3f s: %s\n",
+               i, q[0], q[1], q[2], q[3], q[4], q[5], qg[0], qg[1], qg[2], qg[3], qg[4], qg[5], duration,
+               nmpc_status_str(s));
       if (s == NMPC_OK) {
         ++st.goals_set;
         goal_active = 1;
@@ -277,6 +243,9 @@ int main(int argc, char **argv) {
         ++st.unexpected;
       }
       next_goal = i + (long)(GOAL_WINDOW / H);
+      /* Half of the goal windows, at random, have no obstacles; the others get them in their
+       * first 5 s (they live 1-3 s, so none outlives its window). */
+      clear_window = chance(0.5);
     }
 
     /* Obstacles: appear, move, disappear; re-sent every cycle. */
@@ -284,7 +253,7 @@ int main(int argc, char **argv) {
       if (t > obstacles[k].t_end) obstacles[k] = obstacles[--n_obstacles];
       else ++k;
     }
-    if (n_obstacles < MAX_OBSTACLES && chance(1.0 / 1500.0)) {
+    if (!clear_window && i + (long)(3.0 / H) < next_goal && n_obstacles < MAX_OBSTACLES && chance(1.0 / 750.0)) {
       Obstacle o = {.s = {.center = {uniform(-0.9, 0.9), uniform(-0.9, 0.9), uniform(-0.5, 0.5)},
                           .velocity = {uniform(-0.05, 0.05), uniform(-0.05, 0.05), uniform(-0.05, 0.05)},
                           .radius = uniform(0.03, 0.1)},
@@ -316,14 +285,15 @@ int main(int argc, char **argv) {
       if (s != NMPC_OK) ++st.unexpected;
     }
 
-    /* A reset while the arm rests (after a stop, say), at the command. */
-    if (at_rest > 100 && chance(1.0 / 500.0)) {
+    /* A reset while the arm rests (after a stop, say), at the command. It forgets the goal: a
+     * goal not reached by then cannot be reached in its window any more. */
+    if (at_rest > 100 && chance(1.0 / 3000.0)) {
       s = nmpc_controller_reset(ctl, t, q);
       add_status(&st, s);
       if (s != NMPC_OK && s != NMPC_NO_PLAN) ++st.unexpected;
       ++st.resets;
       rest_at(hist, q);
-      obstructed = 1;
+      if (goal_active && distance(tool, goal_p) >= 1e-3) obstructed = 1;
     }
 
     /* A solver stall (background mode). */
@@ -356,14 +326,14 @@ int main(int argc, char **argv) {
       }
     }
     memset(&info, 0, sizeof info);
-    allocations = 0;
-    counting = 1;
+    heap_calls = 0;
+    heap_counting = 1;
     s = nmpc_controller_step(ctl, t_call, m, o, info_p);
-    counting = 0;
+    heap_counting = 0;
     add_status(&st, s);
     if (i >= WARM_UP) {
-      st.heap_calls += allocations;
-      st.heap_steps += allocations > 0;
+      st.heap_calls += heap_calls;
+      st.heap_steps += heap_calls > 0;
     }
 
     int delivered = 0;
@@ -386,6 +356,8 @@ int main(int argc, char **argv) {
       for (int j = 0; j < 6; ++j) moved |= fabs(out[j] - q[j]) > 1e-6;
       at_rest = moved ? 0 : at_rest + 1;
       memcpy(q, out, sizeof q);
+      win_degraded += s == NMPC_DEGRADED;
+      win_stopping += s != NMPC_ERR_INVALID_INPUT && (info.flags & NMPC_FLAG_STOPPING);
       if (s != NMPC_ERR_INVALID_INPUT && (info.flags & NMPC_FLAG_STOPPING)) {
         if (++st.stop_run > st.longest_stop) st.longest_stop = st.stop_run;
       } else if (s != NMPC_ERR_INVALID_INPUT) {

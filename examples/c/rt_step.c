@@ -27,52 +27,8 @@
 
 #include "nmpc_decomp.h"
 
-/* ---- the interposer ---------------------------------------------------------------------- */
-extern void *__libc_malloc(size_t);
-extern void *__libc_calloc(size_t, size_t);
-extern void *__libc_realloc(void *, size_t);
-extern void *__libc_memalign(size_t, size_t);
-extern void __libc_free(void *);
-
-static __thread int counting;
-static __thread long allocations;
-
-#define COUNT() \
-  do {          \
-    if (counting) ++allocations; \
-  } while (0)
-
-void *malloc(size_t n) {
-  COUNT();
-  return __libc_malloc(n);
-}
-void *calloc(size_t n, size_t m) {
-  COUNT();
-  return __libc_calloc(n, m);
-}
-void *realloc(void *p, size_t n) {
-  COUNT();
-  return __libc_realloc(p, n);
-}
-void free(void *p) {
-  COUNT();
-  __libc_free(p);
-}
-void *memalign(size_t a, size_t n) {
-  COUNT();
-  return __libc_memalign(a, n);
-}
-void *aligned_alloc(size_t a, size_t n) {
-  COUNT();
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void **p, size_t a, size_t n) {
-  COUNT();
-  void *r = __libc_memalign(a, n);
-  if (!r) return 12; /* ENOMEM */
-  *p = r;
-  return 0;
-}
+/* The heap-call counter: the interposer. */
+#include "heap_counter.h"
 
 /* ---- the run ----------------------------------------------------------------------------- */
 static void tool_down(double x, double y, double z, double pose[16]) {
@@ -118,15 +74,15 @@ int main(int argc, char **argv) {
          locked ? "on" : "unavailable");
 
   /* The interposer must see the library's allocations, or a zero below proves nothing. */
-  counting = 1;
+  heap_counting = 1;
   nmpc_config_check("[controller]\ncycle = 0.004\n", NULL, 0);
-  counting = 0;
-  if (allocations == 0) {
+  heap_counting = 0;
+  if (heap_calls == 0) {
     fprintf(stderr, "FAILED: the interposer does not see the library's allocations\n");
     return 1;
   }
-  printf("interposer self-check: %ld heap calls seen in nmpc_config_check\n", allocations);
-  allocations = 0;
+  printf("interposer self-check: %ld heap calls seen in nmpc_config_check\n", heap_calls);
+  heap_calls = 0;
 
   double *latency = malloc((size_t)calls * sizeof *latency);
   long statuses[16] = {0};
@@ -155,14 +111,14 @@ int main(int argc, char **argv) {
     }
     NmpcStepInfo info;
     const int measured = i >= warmup;
-    counting = measured;
+    heap_counting = measured;
     const double t0 = now();
     s = nmpc_controller_step(ctl, t, q, q, &info);
     const double t1 = now();
-    counting = 0;
+    heap_counting = 0;
     if (measured) {
       latency[i - warmup] = t1 - t0;
-      in_step = allocations;
+      in_step = heap_calls;
     }
     if ((unsigned)s < 16) statuses[s]++;
     if (info.flags & NMPC_FLAG_STOPPING) ++stopping;

@@ -426,6 +426,10 @@ pub unsafe extern "C" fn nmpc_controller_set_height_band(
 /// `q_measured`: writes the joint command for `t + cycle` to `q_command` and, if `info` is not
 /// NULL, the report.
 ///
+/// The commands are on a grid one cycle apart. A call within half a cycle of its slot (the time
+/// of the last command) is taken as that slot, so the jitter of the calls does not reach the
+/// command stream; a call further off (skipped cycles) starts the grid again at its `t`.
+///
 /// Every command keeps the joint position bounds and the velocity, acceleration and jerk limits
 /// in discrete differences at the cycle.
 ///

@@ -523,6 +523,20 @@ impl CycleController {
         check_step_input(t, q_measured, self.last_time)
     }
 
+    /// The slot on the command grid of a step called at `t`: the time of the last command when
+    /// `t` is within half a cycle of it, else `t` itself (the first step, or a call after
+    /// skipped cycles, starts the grid again). The commands go out one per robot cycle whatever
+    /// the jitter of the calls, so a call's jitter must not shape them: read at the jittered
+    /// times, the plan gives a command stream whose acceleration and jerk are the plan's plus
+    /// the jitter's, which the envelope then has to cut.
+    pub fn slot(&self, t: f64) -> f64 {
+        if (t - self.t_command).abs() <= 0.5 * self.settings.cycle {
+            self.t_command
+        } else {
+            t
+        }
+    }
+
     /// Whether `plan` would be adopted once the command time reaches its start: it is new, was
     /// predicted from the plan being followed, and is for the current or the staged set-up.
     pub fn adoptable(&self, plan: &Plan) -> bool {
@@ -536,7 +550,8 @@ impl CycleController {
     }
 
     /// One robot cycle at time `t` with the measured joints and the latest plan offered: returns
-    /// the command for `t + cycle`.
+    /// the command for the next slot of the command grid, `slot(t) + cycle`
+    /// ([`slot`](Self::slot)).
     ///
     /// # Errors
     /// [`Error::NotFinite`] for NaN/inf in `t` or `q_measured`, or a `t` earlier than the last
@@ -544,6 +559,7 @@ impl CycleController {
     pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>, plan: Option<&Plan>) -> Result<(Vector6<f64>, StepInfo)> {
         self.check(t, q_measured)?;
         self.last_time = t;
+        let t = self.slot(t);
         let mut flags = 0;
         let deviation = (q_measured - self.envelope.position()).amax();
         if deviation > self.settings.deviation_tolerance {

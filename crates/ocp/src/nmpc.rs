@@ -523,8 +523,10 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
         setup
     }
 
-    /// One robot cycle at time `t` with the measured joints: returns the command for `t + cycle`.
-    /// Solves the OCP from the command state when the control horizon is due
+    /// One robot cycle at time `t` with the measured joints: returns the command for the next
+    /// slot of the command grid ([`CycleController::slot`]: `t + cycle` for a call on the grid,
+    /// to within half a cycle). Solves the OCP from the command state when the control horizon
+    /// is due
     /// ([`solve_from`](Self::solve_from)), then runs the cycle half ([`CycleController::step`]).
     /// After a miss, at rest, the goal is first planned again from the rest state
     /// ([`Setup::replanned_from_rest`]); that path allocates.
@@ -534,6 +536,8 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
     /// step; the previous command is held (nothing changes).
     pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<(Vector6<f64>, StepInfo)> {
         self.cycle.check(t, q_measured)?;
+        let t_call = t;
+        let t = self.cycle.slot(t);
         let state = self.cycle.state();
         if state.plan == 0 && self.cycle.plan().id() != 0 && !state.covered && state.is_at_rest() {
             // A miss stopped the arm: plan the goal again from here (as the background mode does).
@@ -557,7 +561,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
             let s = &self.core.settings;
             self.next_solve = t + if adopted { s.control_horizon } else { s.cycle };
         }
-        self.cycle.step(t, q_measured, Some(&self.plan))
+        self.cycle.step(t_call, q_measured, Some(&self.plan))
     }
 
     /// Solves the OCP for the current set-up from the command `state` (its time is the start of

@@ -76,3 +76,42 @@ fn paper_motion_is_tracked_by_the_full_system_paper_formulation() {
 fn paper_motion_is_tracked_by_the_full_system_direct_formulation() {
     run::<FullProblem>(Formulation::Direct);
 }
+
+/// The calls of a cell's cycle jitter; the commands still go out one per robot cycle. Called up
+/// to ±20 % of a cycle off its slot, the controller gives the very command stream of the calls
+/// on the grid (issue 17: read at the jittered times, the plan gave the envelope a stream with
+/// the jitter's acceleration and jerk in it; cut there, the arm hovered 5-12 mm off a goal for
+/// seconds, in `ci/soak.sh`). A call more than half a cycle off starts the grid again.
+fn jittered_calls_give_the_commands_of_the_grid<O: Ocp>() {
+    let (mut grid, q0) = paper_controller_of::<O>(deterministic(), -0.405);
+    let on_grid = run_ideal(&mut grid, &q0, 2.2, |_, _, _| {});
+    let (mut c, _) = paper_controller_of::<O>(deterministic(), -0.405);
+    let h = c.settings().cycle;
+    let mut q = q0;
+    let mut state = 0x2545_f491_4f6c_dd1d_u64;
+    for (i, expected) in on_grid.iter().enumerate() {
+        // xorshift: a jitter in [-0.2, 0.2) cycles.
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let jitter = ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.4;
+        let t = (i as f64 + if i == 0 { 0.0 } else { jitter }) * h;
+        let (cmd, info) = c.step(t, &q).unwrap();
+        assert!(
+            (cmd - expected.q).amax() <= 1e-12,
+            "{}: cycle {i} (called {jitter:+.2} cycles off): the command differs by {:.3e} rad",
+            O::NAME,
+            (cmd - expected.q).amax()
+        );
+        assert_eq!(info.flags, expected.info.flags, "{}: cycle {i}", O::NAME);
+        q = cmd;
+    }
+    // A call 0.6 cycles late is a new grid: its command is for its own time plus a cycle.
+    let state = c.state();
+    let (cmd, _) = c.step(state.t + 0.6 * h, &q).unwrap();
+    let slot = c.state().t;
+    assert!((slot - (state.t + 1.6 * h)).abs() <= 1e-12, "{}: slot {slot}", O::NAME);
+    assert!(cmd.iter().all(|x| x.is_finite()));
+}
+
+for_both_ocps!(jittered_calls_give_the_commands_of_the_grid);
