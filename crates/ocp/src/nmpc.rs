@@ -301,6 +301,16 @@ pub struct Nmpc<O: HorizonOcp, S: OcpSolver<O> = Solver<O>> {
     /// The latest solve's result: the adopted solution and the report.
     plan: Plan,
     next_solve: f64,
+    /// The solve on the simulated clock ([`Nmpc::simulate_latency`]); `None`: solves take no
+    /// time.
+    latency: Option<InFlight>,
+}
+
+/// A solve whose wall time is charged to the simulated clock: its result, and the time it reaches
+/// the cycle half.
+struct InFlight {
+    plan: Plan,
+    ready: Option<f64>,
 }
 
 /// The decomposed NMPC of the paper: the OCP (10) for `q_m` by IPOPT, eq. (13) for `q_o`.
@@ -391,6 +401,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
                 settings,
             },
             next_solve: 0.0,
+            latency: None,
         };
         c.reset(0.0, q)?;
         Ok(c)
@@ -451,9 +462,28 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
         self.cycle.reset(t, q)?;
         self.plan.id = 0;
+        if let Some(f) = &mut self.latency {
+            f.ready = None;
+            f.plan.id = 0;
+        }
         self.forget();
         self.next_solve = t;
         Ok(())
+    }
+
+    /// Charges the solves' wall time to the caller's clock (`on`), as the simulator's real-time
+    /// evaluation does: a solve started at the step of time `t` that took `w` seconds of wall
+    /// time is used from the first command due at or after `t + w` (the command of the step at
+    /// `t'` is for `t' + cycle`: a solve within the cycle is in time for its own step's command,
+    /// as in a synchronous cell whose step returns within its cycle). Until then the arm
+    /// follows the plan it had (or stops when that runs out), and no other solve starts. Off
+    /// (the default), a solve's result is used in the step that ran it. Either way the solve
+    /// runs inside [`step`](Self::step), and `solve_deadline` cuts it.
+    pub fn simulate_latency(&mut self, on: bool) {
+        self.latency = on.then(|| InFlight {
+            plan: self.empty_plan(),
+            ready: None,
+        });
     }
 
     /// Forgets the warm start: the next solve starts cold.
@@ -539,7 +569,8 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
         let t_call = t;
         let t = self.cycle.slot(t);
         let state = self.cycle.state();
-        if state.plan == 0 && self.cycle.plan().id() != 0 && !state.covered && state.is_at_rest() {
+        let idle = self.latency.as_ref().is_none_or(|f| f.ready.is_none());
+        if idle && state.plan == 0 && self.cycle.plan().id() != 0 && !state.covered && state.is_at_rest() {
             // A miss stopped the arm: plan the goal again from here (as the background mode does).
             let start = CommandState { t, ..state };
             if let Some(reference) = self.cycle.setup().replanned_from_rest(&self.planner, &start) {
@@ -550,16 +581,43 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
                 self.next_solve = t;
             }
         }
-        if self.plan.id == 0 || t >= self.next_solve - 1e-12 {
+        // The command of this step is for `t + cycle`: a result ready by then is used for it.
+        let cycle = self.core.settings.cycle;
+        let usable = |ready: f64| t + cycle >= ready - 1e-12;
+        if let Some(f) = &mut self.latency
+            && f.ready.is_some_and(usable)
+        {
+            // The solve in flight reaches the cycle half (its plan, or its report only).
+            self.plan.copy_from(&f.plan);
+            f.ready = None;
+        }
+        let idle = self.latency.as_ref().is_none_or(|f| f.ready.is_none());
+        if idle && (self.plan.id == 0 || t >= self.next_solve - 1e-12) {
             let state = CommandState {
                 t,
                 ..self.cycle.state()
             };
-            let (adopted, _) = self
-                .core
-                .solve(self.cycle.setup(), &state, &mut self.plan, Budget::Deadline);
+            let out = match &mut self.latency {
+                Some(f) => &mut f.plan,
+                None => &mut self.plan,
+            };
+            let (adopted, _) = self.core.solve(self.cycle.setup(), &state, out, Budget::Deadline);
             let s = &self.core.settings;
             self.next_solve = t + if adopted { s.control_horizon } else { s.cycle };
+            if let Some(f) = &mut self.latency {
+                let w = f.plan.report.map_or(0.0, |r| r.seconds);
+                f.ready = Some(t + w);
+                if w > 0.0 {
+                    self.next_solve = self.next_solve.max(t + w);
+                }
+            }
+        }
+        // A solve within the cycle is in time for this step's command.
+        if let Some(f) = &mut self.latency
+            && f.ready.is_some_and(usable)
+        {
+            self.plan.copy_from(&f.plan);
+            f.ready = None;
         }
         self.cycle.step(t_call, q_measured, Some(&self.plan))
     }
@@ -662,13 +720,16 @@ impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
         };
         let report = self.solver.solve(warm, deadline);
         self.carry_epoch = None;
+        // The solver checks its deadline between iterations: one that converged in the iteration
+        // that crossed it is late all the same, and a late plan is not adopted.
+        let late = budget == Budget::Deadline && report.seconds > self.settings.solve_deadline;
         match report.status {
-            SolveStatus::Converged | SolveStatus::Acceptable => {
+            SolveStatus::Converged | SolveStatus::Acceptable if !late => {
                 self.adopt(t, state.plan, setup.epoch, out);
                 self.failures = 0;
                 (true, flags, Some(report))
             }
-            SolveStatus::DeadlineHit => {
+            SolveStatus::Converged | SolveStatus::Acceptable | SolveStatus::DeadlineHit => {
                 // Not a failure of the method: the work is kept for the next attempt, and a loaded
                 // machine does not force cold starts, which would be slower still.
                 self.carry.copy_from(self.solver.point());
@@ -748,6 +809,8 @@ pub trait DynController: Send {
     /// # Errors
     /// As [`Nmpc::step`].
     fn step(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<(Vector6<f64>, StepInfo)>;
+    /// As [`Nmpc::simulate_latency`].
+    fn simulate_latency(&mut self, on: bool);
 }
 
 impl<O: HorizonOcp, S: OcpSolver<O>> DynController for Nmpc<O, S> {
@@ -786,6 +849,9 @@ impl<O: HorizonOcp, S: OcpSolver<O>> DynController for Nmpc<O, S> {
     }
     fn step(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<(Vector6<f64>, StepInfo)> {
         Nmpc::step(self, t, q_measured)
+    }
+    fn simulate_latency(&mut self, on: bool) {
+        Nmpc::simulate_latency(self, on);
     }
 }
 
