@@ -1,7 +1,7 @@
 //! The opaque handle behind `NmpcController *`: the controller in its execution mode, the last
 //! error message, and the poison flag of the panic boundary.
 
-use crate::background::{Background, Failure, Miss};
+use nmpc_ocp::background::{Background, Failure, Miss};
 use crate::status::{NmpcStatus, runtime_status};
 use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_kinematics::Robot;

@@ -18,7 +18,6 @@
 //! separate handles may run on separate threads. IPOPT 3.11.9 with MUMPS is not reentrant, so all
 //! solves of the process are serialised by one lock (in `nmpc_ocp::ipopt`).
 
-mod background;
 mod handle;
 pub mod status;
 pub mod types;

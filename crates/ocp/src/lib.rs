@@ -13,11 +13,14 @@
 //! * [`nmpc`]: the one receding-horizon controller [`Nmpc`] over either OCP (the Rust API;
 //!   [`Controller`] for the decomposed one): solve when due, then
 //!   [`cycle`]: the [`CycleController`] that follows the adopted [`Plan`] every robot cycle;
+//! * [`background`]: the background execution mode, the solve half on a solver thread and a
+//!   `step()` that never waits (the C ABI's `mode = "background"`, and the simulator's);
 //! * [`full`]: the full 6-DOF OCP of Table 3's baselines ([`FullController`] is [`Nmpc`] over
 //!   it) and the [`ControllerMode`] switch;
 //! * [`settings`], [`error`].
 #![deny(missing_docs)]
 
+pub mod background;
 pub mod config;
 pub mod cycle;
 pub mod derivatives;

@@ -1,7 +1,7 @@
 //! Background execution: the solve half of the controller runs on a solver thread, the cycle
 //! half ([`CycleController`]) in `step()`.
 //!
-//! Both halves are the same code as in synchronous mode ([`nmpc_ocp::Controller::step`] is
+//! Both halves are the same code as in synchronous mode ([`Controller::step`](crate::Nmpc::step) is
 //! "solve when due, then the cycle half"); this module only moves data between the two threads,
 //! through two lock-free latest-value snapshots ([`triple_buffer`]):
 //!
@@ -52,7 +52,7 @@
 //! inside a later set-up call, never inside `step()`. `reset` waits (up to 5 s) for the first plan.
 
 use nalgebra::{Isometry3, Vector3, Vector6};
-use nmpc_ocp::{
+use crate::{
     Budget, CommandState, Controller, CycleController, Error, HorizonOcp, Nmpc, OcpSolver, Plan, Setup, StepInfo, flags,
 };
 use nmpc_planner::Planner;
