@@ -1,10 +1,10 @@
 //! The opaque handle behind `NmpcController *`: the controller in its execution mode, the last
 //! error message, and the poison flag of the panic boundary.
 
-use nmpc_ocp::background::{Background, Failure, Miss};
 use crate::status::{NmpcStatus, runtime_status};
 use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_kinematics::Robot;
+use nmpc_ocp::background::{Background, Failure, Miss};
 use nmpc_ocp::{
     Config, Controller, ControllerMode, DynController, ExecutionMode, FullController, HorizonOcp, Nmpc, OcpSolver,
     StepInfo, flags,

@@ -3,9 +3,9 @@
 //!
 //! Both halves are the same code as in synchronous mode ([`Controller::step`](crate::Nmpc::step) is
 //! "solve when due, then the cycle half"); this module only moves data between the two threads,
-//! through two lock-free latest-value snapshots ([`triple_buffer`]):
+//! through two lock-free latest-value snapshots ([`triple_buffer`](mod@triple_buffer)):
 //!
-//! * after every call, `step()` publishes a [`StepSnapshot`]: its [`CommandState`], the plan it
+//! * after every call, `step()` publishes a `StepSnapshot`: its [`CommandState`], the plan it
 //!   has queued, and the highest plan id it has decided on ([`CycleController::seen`]);
 //! * the solver thread reads the latest snapshot at `t_s`, predicts the command state at
 //!   `t0 = max(t_s + lead, t0_base + control_horizon)` on the plan the arm will be following
@@ -51,10 +51,10 @@
 //! previous set-up until it adopts the first plan of the new epoch; anything replaced is dropped
 //! inside a later set-up call, never inside `step()`. `reset` waits (up to 5 s) for the first plan.
 
-use nalgebra::{Isometry3, Vector3, Vector6};
 use crate::{
     Budget, CommandState, Controller, CycleController, Error, HorizonOcp, Nmpc, OcpSolver, Plan, Setup, StepInfo, flags,
 };
+use nalgebra::{Isometry3, Vector3, Vector6};
 use nmpc_planner::Planner;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -146,6 +146,8 @@ pub struct Background {
     /// The OCP's prediction horizon, s.
     horizon: f64,
     band_rows: bool,
+    /// How far ahead of the state it reads the solver thread starts a plan, s.
+    solve_lead: f64,
 }
 
 /// What one background step did, beyond the command.
@@ -195,8 +197,9 @@ impl Background {
         });
         let fine = settings.ocp.dt * settings.ocp.intervals as f64;
         let budget = settings.solve_deadline.min(0.5 * fine);
+        let solve_lead = ((budget / settings.cycle).ceil() + 1.0) * settings.cycle;
         let worker = Worker {
-            lead: ((budget / settings.cycle).ceil() + 1.0) * settings.cycle,
+            lead: solve_lead,
             control_horizon: settings.control_horizon,
             cycle: settings.cycle,
             planner: planner.clone(),
@@ -228,6 +231,7 @@ impl Background {
             obstacle_tolerance: settings.obstacle_tolerance,
             horizon: settings.ocp.horizon(),
             band_rows: settings.ocp.height_band,
+            solve_lead,
         })
     }
 
@@ -348,6 +352,25 @@ impl Background {
     /// The last command.
     pub fn command(&self) -> Vector6<f64> {
         self.cycle.state().q
+    }
+
+    /// The reference of the newest set-up: the goal's (from `set_goal` on, before its first plan
+    /// is adopted), or its re-plan from rest after a miss.
+    pub fn reference(&self) -> &crate::Reference {
+        &self.cycle.newest_setup().reference
+    }
+
+    /// The start time of the plan being followed (`None` before the first).
+    pub fn plan_start(&self) -> Option<f64> {
+        let plan = self.cycle.plan();
+        (plan.id() != 0).then(|| plan.t0())
+    }
+
+    /// How far ahead of the command state it reads the solver thread starts a moving arm's plan,
+    /// s: a solve at its deadline, rounded up to the cycle, plus a cycle (module docs). A plan
+    /// that starts at `t0` was solved from the state of about `t0 - solve_lead`.
+    pub fn solve_lead(&self) -> f64 {
+        self.solve_lead
     }
 
     /// How far the plans reach beyond the last command, s: the followed plan, the queued one,

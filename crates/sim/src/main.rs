@@ -2,9 +2,14 @@
 //! evaluation (CSV, figures, metrics, one-page HTML report).
 //!
 //! ```text
-//! nmpc-eval                      # every scenario in ./scenarios
+//! nmpc-eval                      # every scenario in ./scenarios, in real time, in both modes
 //! nmpc-eval FILE_OR_FOLDER ...   # these scenario files, or every *.toml in these folders
 //!           --out DIR            # output folder, default target/evaluation
+//!           --modes M,N          # execution modes of the real-time runs, default
+//!                                # synchronous,background (a scenario's own `mode` is
+//!                                # replaced; the background runs are named NAME-background)
+//!           --deterministic      # deadline off, solves take no time (reproducible figures,
+//!                                # not real time); synchronous only
 //!           --compare A,B        # scenarios also run by both full controllers, default
 //!                                # 4.2-tracking,4.3a-fixed-obstacles-lower-bound
 //!           --compare-direct C,D # scenarios also run by the direct full controller only,
@@ -12,12 +17,15 @@
 //!           --no-comparison      # none
 //! ```
 //!
-//! Exit status: 0 when every scenario passes, 1 when one collides, breaks a constraint or misses
-//! its goal, 2 when a scenario cannot be read or run (also by a full controller of the
-//! comparison). The comparison's verdicts are informative and do not change the status.
+//! Exit status: 0 when every run passes, 1 when one collides, breaks a constraint, stops without a
+//! plan or misses its goal, 2 when a scenario cannot be read or run (also by a full controller of
+//! the comparison). The comparison (tracking accuracy, always deterministic) is informative and
+//! does not change the status.
 
 use clap::Parser;
+use nmpc_ocp::ExecutionMode;
 use nmpc_sim::comparison::{self, Comparison, Contender};
+use nmpc_sim::scenario::Timing;
 use nmpc_sim::{Evaluation, Scenario, report};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -42,6 +50,46 @@ struct Args {
     /// Runs no comparison.
     #[arg(long, conflicts_with_all = ["compare", "compare_direct"])]
     no_comparison: bool,
+    /// Execution modes of the real-time runs.
+    #[arg(long, value_delimiter = ',', default_values = ["synchronous", "background"], value_parser = parse_mode)]
+    modes: Vec<ExecutionMode>,
+    /// Deadline off and solves taking no time: reproducible figures, not real time (one
+    /// synchronous run per scenario).
+    #[arg(long, conflicts_with = "modes")]
+    deterministic: bool,
+}
+
+fn parse_mode(s: &str) -> Result<ExecutionMode, String> {
+    match s {
+        "synchronous" => Ok(ExecutionMode::Synchronous),
+        "background" => Ok(ExecutionMode::Background),
+        other => Err(format!("{other:?}: expected synchronous or background")),
+    }
+}
+
+/// The runs of one scenario file: one per mode in real time (the background one renamed), one
+/// deterministic.
+fn runs_of(s: Scenario, args: &Args) -> Vec<Scenario> {
+    if args.deterministic {
+        let mut s = s;
+        s.timing = Timing::Deterministic;
+        return vec![s];
+    }
+    if s.timing == Timing::Deterministic {
+        return vec![s];
+    }
+    args.modes
+        .iter()
+        .map(|&mode| {
+            let mut run = s.clone();
+            run.config.mode = mode;
+            if mode == ExecutionMode::Background {
+                run.name = format!("{}-background", s.name);
+                run.title = format!("{} (background mode)", s.title);
+            }
+            run
+        })
+        .collect()
 }
 
 fn main() -> ExitCode {
@@ -59,7 +107,7 @@ fn main() -> ExitCode {
     let mut scenarios = Vec::new();
     for p in &paths {
         match Scenario::load(p) {
-            Ok(s) => scenarios.extend(s),
+            Ok(s) => scenarios.extend(s.into_iter().flat_map(|s| runs_of(s, &args))),
             Err(e) => {
                 eprintln!("error: {e}");
                 return ExitCode::from(2);
@@ -73,11 +121,20 @@ fn main() -> ExitCode {
         let _ = std::io::Write::flush(&mut std::io::stdout());
         match Evaluation::run(s) {
             Ok(e) => {
+                let rt = e.metrics.real_time;
                 println!(
-                    "{} ({} cycles, {} solves, {:.2} s)",
+                    "{} ({}; {} cycles, {} solves, {} misses, {} fallback cycles, {} stops; {:.2} s)",
                     if e.metrics.passed() { "pass" } else { "FAIL" },
+                    match (rt.timing, rt.mode) {
+                        (Timing::Deterministic, _) => "deterministic",
+                        (Timing::RealTime, ExecutionMode::Synchronous) => "real time, synchronous",
+                        (Timing::RealTime, ExecutionMode::Background) => "real time, background",
+                    },
                     e.trace.run.samples.len(),
                     e.metrics.solves.count,
+                    e.metrics.solves.misses,
+                    rt.fallback_cycles,
+                    rt.stops,
                     e.trace.run.wall_seconds
                 );
                 evaluations.push(e);
@@ -106,7 +163,13 @@ fn main() -> ExitCode {
             println!("comparison: {name} is not among the scenarios run, skipped");
             continue;
         };
-        let run = Comparison::run(&done.scenario, Some(done), contenders, |k, e| match e {
+        // Tracking accuracy of converged solves: deterministic for every contender (the full
+        // paper formulation takes some 0.2 s per solve).
+        let mut scenario = done.scenario.clone();
+        scenario.timing = Timing::Deterministic;
+        scenario.config.mode = ExecutionMode::Synchronous;
+        let reuse = (done.scenario.timing == Timing::Deterministic).then_some(done);
+        let run = Comparison::run(&scenario, reuse, contenders, |k, e| match e {
             None => {
                 print!("[comparison] {name}, {} ... ", k.label());
                 let _ = std::io::Write::flush(&mut std::io::stdout());
@@ -133,7 +196,7 @@ fn main() -> ExitCode {
     println!("\n{}", report::text_summary(&evaluations));
     if !comparisons.is_empty() {
         println!(
-            "Tracking comparison (informative; solve times of this run):\n\n{}",
+            "Tracking comparison (informative; deterministic: deadline off, solves take no time; solve times of this run):\n\n{}",
             comparison::markdown_table(&comparisons)
         );
     }
@@ -145,7 +208,12 @@ fn main() -> ExitCode {
         }
     };
     let passed = evaluations.iter().filter(|e| e.metrics.passed()).count();
-    println!("{passed} of {total} scenarios pass");
+    let timing = if args.deterministic {
+        "deterministic: deadline off, solves take no time"
+    } else {
+        "real time"
+    };
+    println!("{passed} of {total} runs pass ({timing})");
     println!("report: {}", index.display());
     if passed == total {
         ExitCode::SUCCESS

@@ -20,13 +20,21 @@
 //!   than the deadline: the controller's `solve_deadline` when finite, else the scenario's
 //!   `report_deadline` (default 30 ms, the controller's default budget).
 //!
+//! * Real time ([`RealTime`]): the timing and the execution mode of the run, the deadline
+//!   misses, the cycles commanded from a fallback, the stops (runs of `STOPPING` cycles after the
+//!   first plan: no plan covered the arm), and the worst reaction latency: the largest age of the
+//!   information a command came from, `t - data_time` (the time since the state its plan was
+//!   solved from was current). A change of the goal or of an obstacle at `t_c` reaches the
+//!   commands at the latest after this latency plus a cycle.
+//!
 //! The verdict fails a run that collides, violates a constraint (joint limits, band, widened
-//! spheres) or has not reached its goal by the end time. Solve times depend on the machine and
-//! are reported, not judged.
+//! spheres), stops after the first plan (a deadline miss or a failed solve left the arm without
+//! a plan), or has not reached its goal by the end time. Solve times themselves are reported, not
+//! judged: what a slow solve costs shows in the real-time run's stops and errors.
 
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, Timing};
 use crate::trace::Trace;
-use nmpc_ocp::flags;
+use nmpc_ocp::{ExecutionMode, flags};
 
 /// Geometric violations smaller than this are rounding, m.
 pub const GEOMETRY_TOLERANCE: f64 = 1e-6;
@@ -100,6 +108,23 @@ pub struct SolveStats {
     pub iterations_max: u32,
 }
 
+/// How the run went in time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RealTime {
+    /// The timing of the run.
+    pub timing: Timing,
+    /// The execution mode it ran in.
+    pub mode: ExecutionMode,
+    /// Cycles commanded from a fallback (an older plan after a failed or late solve).
+    pub fallback_cycles: usize,
+    /// Stops: runs of `STOPPING` cycles after the first plan.
+    pub stops: usize,
+    /// Cycles of those runs.
+    pub stop_cycles: usize,
+    /// Worst age of a command's information, s (module docs).
+    pub worst_reaction: f64,
+}
+
 /// Every metric of one run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Metrics {
@@ -137,6 +162,8 @@ pub struct Metrics {
     pub solves: SolveStats,
     /// Cycles that raised [`flags::STOPPING`].
     pub stopping_cycles: usize,
+    /// Misses, fallbacks, stops and the reaction latency.
+    pub real_time: RealTime,
 }
 
 impl Metrics {
@@ -249,6 +276,7 @@ impl Metrics {
                 .iter()
                 .filter(|s| s.info.flags & flags::STOPPING != 0)
                 .count(),
+            real_time: real_time(trace),
         }
     }
 
@@ -269,6 +297,13 @@ impl Metrics {
         check(&self.band, "wrist outside the height band", "mm", 1e3);
         check(&self.joint_positions, "joint position bound", "rad", 1.0);
         check(&self.joint_rates, "command rate limit", "x limit", 1.0);
+        let rt = &self.real_time;
+        if rt.stops > 0 {
+            out.push(format!(
+                "stopped {} times ({} cycles) without a plan, after {} deadline misses and {} failed solves",
+                rt.stops, rt.stop_cycles, self.solves.misses, self.solves.failed
+            ));
+        }
         if self.arrival_time.is_none() {
             out.push(format!(
                 "goal not reached: final error {:.3} mm, orientation {:.2e}",
@@ -285,6 +320,35 @@ impl Metrics {
     }
 }
 
+fn real_time(trace: &Trace) -> RealTime {
+    let run = &trace.run;
+    let first_plan = run.samples.iter().position(|s| s.data_time.is_finite());
+    let after = first_plan.map_or(&[][..], |i| &run.samples[i..]);
+    let (mut stops, mut stop_cycles, mut stopping) = (0, 0, false);
+    for s in after {
+        let now = s.info.flags & flags::STOPPING != 0;
+        stops += usize::from(now && !stopping);
+        stop_cycles += usize::from(now);
+        stopping = now;
+    }
+    RealTime {
+        timing: run.timing,
+        mode: run.mode,
+        fallback_cycles: run
+            .samples
+            .iter()
+            .filter(|s| s.info.flags & flags::FALLBACK != 0)
+            .count(),
+        stops,
+        stop_cycles,
+        worst_reaction: after
+            .iter()
+            .map(|s| s.t - s.data_time)
+            // From the set-up at t = 0 to the first command from a plan, then the ages.
+            .fold(first_plan.map_or(f64::INFINITY, |i| run.samples[i].t), f64::max),
+    }
+}
+
 fn solve_stats(scenario: &Scenario, trace: &Trace) -> SolveStats {
     let failed_flags = flags::DEADLINE_HIT | flags::INFEASIBLE | flags::SOLVER_FAILED;
     let solves: Vec<_> = trace
@@ -293,12 +357,7 @@ fn solve_stats(scenario: &Scenario, trace: &Trace) -> SolveStats {
         .iter()
         .filter(|s| s.info.solved || s.info.flags & failed_flags != 0)
         .collect();
-    let controller_deadline = scenario.config.controller.solve_deadline;
-    let deadline = if controller_deadline.is_finite() {
-        controller_deadline
-    } else {
-        scenario.report_deadline
-    };
+    let deadline = scenario.judged_deadline();
     if solves.is_empty() {
         return SolveStats {
             deadline,
@@ -326,5 +385,100 @@ fn solve_stats(scenario: &Scenario, trace: &Trace) -> SolveStats {
             .count(),
         iterations_mean: solves.iter().map(|s| f64::from(s.info.iterations)).sum::<f64>() / n,
         iterations_max: solves.iter().map(|s| s.info.iterations).max().unwrap_or(0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::simulation::{Run, Sample};
+    use nalgebra::Vector6;
+    use nmpc_ocp::StepInfo;
+
+    /// A scenario and a run of it that holds the arm at its start, with the plan of each
+    /// sample's `data_time` and its flags given.
+    fn held(samples: &[(f64, u32)]) -> (Scenario, Trace) {
+        let text = r#"
+            name = "held"
+            end_time = 0.04
+            [start]
+            position = [0.110, -0.350, -0.405]
+            rotation = [[-1, 0, 0], [0, 1, 0], [0, 0, -1]]
+            [goal]
+            position = [0.110, -0.350, -0.405]
+            rotation = [[-1, 0, 0], [0, 1, 0], [0, 0, -1]]
+            t_start = 0.0
+        "#;
+        let scenario = Scenario::from_toml(text, std::path::Path::new(".")).unwrap();
+        let q0: Vector6<f64> = scenario.start;
+        let h = scenario.config.controller.cycle;
+        let run = Run {
+            q0,
+            samples: samples
+                .iter()
+                .enumerate()
+                .map(|(i, &(data_time, flags))| Sample {
+                    t: (i + 1) as f64 * h,
+                    command: q0,
+                    q: q0,
+                    reference: q0,
+                    info: StepInfo {
+                        solved: false,
+                        solve_seconds: 0.0,
+                        iterations: 0,
+                        status: None,
+                        solver_status: 0,
+                        min_clearance: f64::INFINITY,
+                        position_error: 0.0,
+                        orientation_error: 0.0,
+                        flags,
+                    },
+                    data_time,
+                })
+                .collect(),
+            motion_end: 0.0,
+            wall_seconds: 0.0,
+            timing: Timing::RealTime,
+            mode: ExecutionMode::Synchronous,
+        };
+        let trace = Trace::new(&scenario, run);
+        (scenario, trace)
+    }
+
+    #[test]
+    fn a_stop_after_the_first_plan_fails_the_run_and_the_wait_for_the_first_does_not() {
+        let none = f64::NEG_INFINITY;
+        let s = flags::STOPPING;
+        // Waiting for the first plan (STOPPING, no plan yet), then following plans of 0 and 0.02.
+        let (scenario, trace) = held(&[(none, s), (none, s), (0.0, 0), (0.0, 0), (0.0, 0), (0.02, 0)]);
+        let m = Metrics::new(&scenario, &trace);
+        assert_eq!((m.real_time.stops, m.real_time.stop_cycles), (0, 0));
+        assert!(m.passed(), "{:?}", m.failures());
+        // The first command from a plan at 0.012 s (the set-up was at 0), the oldest
+        // information 0.020 s old (the command at 0.020 from the plan of 0.0).
+        assert!(
+            (m.real_time.worst_reaction - 0.020).abs() < 1e-12,
+            "{}",
+            m.real_time.worst_reaction
+        );
+
+        // The same with two stops after the first plan: the run fails, and says why.
+        let (scenario, trace) = held(&[
+            (none, s),
+            (0.0, 0),
+            (0.0, s | flags::FALLBACK),
+            (0.0, s),
+            (0.0, 0),
+            (0.0, s),
+        ]);
+        let m = Metrics::new(&scenario, &trace);
+        assert_eq!((m.real_time.stops, m.real_time.stop_cycles), (2, 3));
+        assert_eq!(m.real_time.fallback_cycles, 1);
+        let failures = m.failures();
+        assert!(
+            failures.iter().any(|f| f.starts_with("stopped 2 times (3 cycles)")),
+            "{failures:?}"
+        );
     }
 }

@@ -8,6 +8,8 @@ use crate::comparison::{self, Comparison};
 use crate::error::{Error, Result};
 use crate::metrics::{Clearance, Metrics, Violations};
 use crate::plots;
+use crate::scenario::Timing;
+use nmpc_ocp::ExecutionMode;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -15,7 +17,8 @@ use std::path::{Path, PathBuf};
 type Column = (&'static str, fn(&Evaluation) -> String);
 
 pub(crate) fn mm(v: f64) -> String {
-    format!("{:.3}", v * 1e3)
+    // `+ 0.0`: no "-0.000" (an empty sum is -0.0).
+    format!("{:.3}", v * 1e3 + 0.0)
 }
 
 fn clearance(c: &Option<Clearance>) -> String {
@@ -36,9 +39,31 @@ pub(crate) fn verdict(m: &Metrics) -> String {
     if m.passed() { "pass".into() } else { "FAIL".into() }
 }
 
-const COLUMNS: [Column; 14] = [
+const COLUMNS: [Column; 16] = [
     ("scenario", |e| e.scenario.name.clone()),
     ("verdict", |e| verdict(&e.metrics)),
+    ("timing, mode", |e| {
+        let rt = e.metrics.real_time;
+        let timing = match rt.timing {
+            Timing::RealTime => "real time",
+            Timing::Deterministic => "deterministic",
+        };
+        let mode = match rt.mode {
+            ExecutionMode::Synchronous => "synchronous",
+            ExecutionMode::Background => "background",
+        };
+        format!("{timing}, {mode}")
+    }),
+    ("misses / fallback cycles / stops; worst reaction (ms)", |e| {
+        let rt = e.metrics.real_time;
+        format!(
+            "{} / {} / {}; {:.0}",
+            e.metrics.solves.misses,
+            rt.fallback_cycles,
+            rt.stops,
+            rt.worst_reaction * 1e3
+        )
+    }),
     ("pos. error max / RMS (mm)", |e| {
         format!(
             "{} / {}",
@@ -304,7 +329,12 @@ code {{ background: #f4f4f4; }}
 <p>{passed} of {total} scenarios pass. Produced by <code>{command}</code>.
 Clearances: wrist point to the widened sphere (radius + d_f + sqrt(a_e² + d_e²)), and tool tip to
 the physical sphere; negative is inside. Violation cells: cycles (worst). Solve times are wall
-times on this machine; the simulation itself does not depend on them (no solver deadline).</p>
+times on this machine, every solve counted (a failed or cut one at its wall time). Timing
+"real time": the configured deadline on, each solve's wall time spent on the simulated clock
+(synchronous), or the background engine's solver thread run against the wall clock; a stop
+after the first plan fails the scenario. "deterministic": the deadline off and solves taking no
+time, for reproducible figures; not a real-time result. Worst reaction: the largest age of the
+information a command came from (docs/scenarios.md).</p>
 {table}
 <p>Metrics as <a href="metrics.csv">CSV</a> and <a href="metrics.md">Markdown</a>.</p>
 {comparison_html}

@@ -40,8 +40,11 @@
 //! seed = 1
 //!
 //! [simulation]
+//! timing = "real_time"                        # or "deterministic" (below); nmpc-eval
+//!                                             # --deterministic sets it for every scenario
 //! obstacle_updates = "every_cycle"            # or "once" (at t = 0; the controller predicts)
-//! report_deadline = 0.030                     # s, a solve longer than this is a deadline miss
+//! report_deadline = 0.030                     # s, deterministic timing: a solve longer than
+//!                                             # this is reported as a deadline miss
 //!
 //! # Controller overrides: exactly the tables of nmpc_ocp::config ([robot], [controller],
 //! # [ocp], [ocp.weights], [planner], mode), or `config = "file.toml"` (relative to this file).
@@ -52,10 +55,18 @@
 //! control_horizon = 0.040
 //! ```
 //!
-//! Unknown keys are errors, and every error names the key's path (`obstacles[1].radius`). The
-//! simulator's one departure from the controller's defaults: `controller.solve_deadline` is
-//! `inf` unless the scenario sets it, so a run does not depend on the machine's load. Solve
-//! times are recorded anyway and compared with `report_deadline`.
+//! Unknown keys are errors, and every error names the key's path (`obstacles[1].radius`).
+//!
+//! **Timing** ([`Timing`], `docs/scenarios.md`). `real_time` (the default) runs the controller
+//! as a cell would: the configured `controller.solve_deadline` is on (30 ms unless set), and a
+//! solve costs its wall time on the simulated clock. `mode = "synchronous"` charges the wall time
+//! of each solve to the simulated clock ([`nmpc_ocp::Nmpc::simulate_latency`]);
+//! `mode = "background"` runs the C ABI's own engine ([`nmpc_ocp::background`]) with its solver
+//! thread, the steps paced at the cycle in wall time. `deterministic` switches the deadline off
+//! (`solve_deadline = inf`) and lets solves take no time, so that a run does not depend on the
+//! machine's load (reproducible figures); solve times are recorded anyway and compared with
+//! `report_deadline`. A deterministic run of a background scenario runs synchronously (the
+//! background engine only has real time).
 
 use crate::error::{Error, Result};
 use crate::noise::NoiseSettings;
@@ -104,6 +115,27 @@ pub struct Goal {
     pub orientation_tolerance: f64,
 }
 
+/// How the simulated clock treats the solves (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Timing {
+    /// The configured deadline on, and a solve's wall time spent on the simulated clock.
+    #[default]
+    RealTime,
+    /// No deadline, and solves take no time: reproducible, and not real time.
+    Deterministic,
+}
+
+impl Timing {
+    /// The label of the report.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::RealTime => "real time",
+            Self::Deterministic => "deterministic (deadline off, solves take no time)",
+        }
+    }
+}
+
 /// When the simulator hands the obstacles to the controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -146,8 +178,10 @@ pub struct Scenario {
     pub noise: Option<NoiseSettings>,
     /// When the obstacles are handed to the controller.
     pub obstacle_updates: ObstacleUpdates,
-    /// Solve time above which a solve counts as a deadline miss, s.
+    /// Solve time above which a solve counts as a deadline miss in deterministic timing, s.
     pub report_deadline: f64,
+    /// How the simulated clock treats the solves.
+    pub timing: Timing,
 }
 
 #[derive(Deserialize)]
@@ -251,6 +285,8 @@ struct NoiseSpec {
 #[serde(deny_unknown_fields)]
 struct SimulationSpec {
     #[serde(default)]
+    timing: Timing,
+    #[serde(default)]
     obstacle_updates: ObstacleUpdates,
     #[serde(default = "default_report_deadline")]
     report_deadline: f64,
@@ -259,6 +295,7 @@ struct SimulationSpec {
 impl Default for SimulationSpec {
     fn default() -> Self {
         Self {
+            timing: Timing::default(),
             obstacle_updates: ObstacleUpdates::default(),
             report_deadline: default_report_deadline(),
         }
@@ -375,20 +412,6 @@ impl Scenario {
             config_table = text
                 .parse()
                 .map_err(|e: toml::de::Error| parse_error("config".into(), e.to_string().trim_end().to_string()))?;
-        }
-        let controller = config_table
-            .entry("controller")
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        match controller {
-            toml::Value::Table(t) => {
-                t.entry("solve_deadline").or_insert(toml::Value::Float(f64::INFINITY));
-            }
-            other => {
-                return Err(parse_error(
-                    "controller".into(),
-                    format!("expected a table, found {}", other.type_str()),
-                ));
-            }
         }
         let config = Config::from_table(config_table, dir).map_err(|source| Error::Controller {
             file: file_name.clone(),
@@ -571,7 +594,28 @@ impl Scenario {
             noise,
             obstacle_updates: file.simulation.obstacle_updates,
             report_deadline: file.simulation.report_deadline,
+            timing: file.simulation.timing,
         })
+    }
+
+    /// The controller's settings of a run: the configured ones, with the deadline off in
+    /// deterministic timing.
+    pub fn controller_settings(&self) -> ControllerSettings {
+        let mut settings = self.config.controller.clone();
+        if self.timing == Timing::Deterministic {
+            settings.solve_deadline = f64::INFINITY;
+        }
+        settings
+    }
+
+    /// The deadline a solve is judged by: the controller's when finite, else `report_deadline`.
+    pub fn judged_deadline(&self) -> f64 {
+        let deadline = self.controller_settings().solve_deadline;
+        if deadline.is_finite() {
+            deadline
+        } else {
+            self.report_deadline
+        }
     }
 
     /// The obstacles as the controller takes them, `(centre at t, velocity, radius)`.
@@ -612,7 +656,9 @@ mod tests {
         assert_eq!(s.obstacle_updates, ObstacleUpdates::EveryCycle);
         assert_eq!(s.report_deadline, 0.030);
         assert_eq!(s.height_band, (f64::NEG_INFINITY, f64::INFINITY));
-        assert_eq!(s.config.controller.solve_deadline, f64::INFINITY);
+        assert_eq!(s.timing, Timing::RealTime);
+        assert_eq!(s.config.controller.solve_deadline, 0.030);
+        assert_eq!(s.controller_settings().solve_deadline, 0.030);
         assert_eq!(s.config.controller.cycle, 0.004);
         assert_eq!(s.goal.position_tolerance, 1e-3);
         assert_eq!(s.controller_mode, ControllerMode::Decomposed);
@@ -646,11 +692,15 @@ mod tests {
             seed = 3
             [simulation]
             obstacle_updates = "once"
+            timing = "deterministic"
             "#
         );
         let s = parse(&text).unwrap();
         assert_eq!(s.controller_mode, ControllerMode::Full);
         assert_eq!(s.config.controller.solve_deadline, 0.02);
+        assert_eq!(s.timing, Timing::Deterministic);
+        assert_eq!(s.controller_settings().solve_deadline, f64::INFINITY);
+        assert_eq!(s.judged_deadline(), 0.02);
         assert_eq!(s.config.controller.control_horizon, 0.02);
         assert_eq!(s.config.controller.ocp.weights.mu_u, 2e4);
         assert_eq!(s.height_band, (-0.228, f64::INFINITY));

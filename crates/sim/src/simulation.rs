@@ -1,6 +1,6 @@
 //! The closed loop: a joint-position-controlled arm stepped at the robot cycle `h` (default
 //! 4 ms), driven by the controller through its public API exactly as a user drives it. The
-//! controller is the scenario's [`ControllerMode`](nmpc_ocp::ControllerMode) (`controller.nmpc`),
+//! controller is the scenario's [`ControllerMode`] (`controller.nmpc`),
 //! built by [`ControllerMode::build`](nmpc_ocp::ControllerMode::build): the decomposed NMPC or a
 //! full 6-DOF baseline, one [`Nmpc`](nmpc_ocp::Nmpc) type over either OCP.
 //!
@@ -15,14 +15,33 @@
 //! 4. the servo holds the command over the cycle and gives the joint position at `t + h`.
 //!
 //! Everything the metrics, plots and CSV need is recorded per cycle, at `t + h`.
+//!
+//! **Timing** ([`Timing`]). In real time (the default) the configured deadline is on and a
+//! solve costs its wall time:
+//!
+//! * `mode = "synchronous"`: the solve runs inside `step()`, and its wall time `w` is charged to
+//!   the simulated clock ([`Nmpc::simulate_latency`](nmpc_ocp::Nmpc::simulate_latency)): a
+//!   solve started at `t` is used from the first command due at or after `t + w`; meanwhile the
+//!   robot gets its commands every cycle from the plan it had (or is stopped when that runs out),
+//!   and no other solve starts. This is a cell whose solve never blocks its cycle (what the
+//!   synchronous mode would be with the solve off the real-time thread), with no prediction
+//!   ahead: a solve starts from the state at `t`.
+//! * `mode = "background"`: the C ABI's own engine ([`Background`]), its solver thread and all,
+//!   with `step(t)` called at `t` of wall time after the start (a paced loop). The simulated
+//!   clock is the wall clock, so the engine is not modelled but run: what it does on this machine
+//!   under this load is what the run shows.
+//!
+//! In deterministic timing the deadline is off and a solve's result is used in the step that ran
+//! it (synchronous, whatever `mode` says).
 
 use crate::error::{Error, Result};
 use crate::noise::MeasurementNoise;
-use crate::scenario::{ObstacleUpdates, Scenario};
+use crate::scenario::{ObstacleUpdates, Scenario, Timing};
 use crate::servo::JointServo;
-use nalgebra::Vector6;
-use nmpc_ocp::StepInfo;
-use std::time::Instant;
+use nalgebra::{Isometry3, Vector3, Vector6};
+use nmpc_ocp::background::{Background, Failure};
+use nmpc_ocp::{Controller, ControllerMode, DynController, ExecutionMode, FullController, Reference, StepInfo};
+use std::time::{Duration, Instant};
 
 /// One cycle of a run, at time `t`.
 #[derive(Debug, Clone, Copy)]
@@ -37,6 +56,9 @@ pub struct Sample {
     pub reference: Vector6<f64>,
     /// The controller's report of the step that produced the command.
     pub info: StepInfo,
+    /// When the state that the followed plan was solved from was current, s (`-inf` before the
+    /// first plan): the command's information is this old.
+    pub data_time: f64,
 }
 
 /// A finished run of one scenario.
@@ -50,6 +72,109 @@ pub struct Run {
     pub motion_end: f64,
     /// Wall time of the whole run, s.
     pub wall_seconds: f64,
+    /// The timing it ran with.
+    pub timing: Timing,
+    /// The execution mode it ran in (synchronous in deterministic timing).
+    pub mode: ExecutionMode,
+}
+
+/// The controller as the loop drives it: in line (synchronous), or the background engine.
+enum Driver {
+    Inline(Box<dyn DynController>),
+    Background {
+        engine: Box<Background>,
+        /// The wall time of `t = 0`.
+        start: Instant,
+    },
+}
+
+fn failure(f: Failure) -> nmpc_ocp::Error {
+    match f {
+        Failure::Ocp(e) => e,
+        other => nmpc_ocp::Error::Config(format!("background engine: {other:?}")),
+    }
+}
+
+impl Driver {
+    fn new(scenario: &Scenario, mode: ExecutionMode) -> nmpc_ocp::Result<Self> {
+        let robot = scenario.config.robot.clone();
+        let settings = scenario.controller_settings();
+        let q0 = scenario.start;
+        Ok(match mode {
+            ExecutionMode::Synchronous => {
+                let mut c = scenario.controller_mode.build(robot, settings, &q0)?;
+                c.simulate_latency(scenario.timing == Timing::RealTime);
+                Self::Inline(c)
+            }
+            ExecutionMode::Background => {
+                let mut engine = Box::new(match scenario.controller_mode {
+                    ControllerMode::Decomposed => Background::new(Controller::new(robot, settings, &q0)?)?,
+                    ControllerMode::Full => Background::new(FullController::new(robot, settings, &q0)?)?,
+                });
+                engine.reset(0.0, &q0).map_err(failure)?;
+                Self::Background {
+                    engine,
+                    start: Instant::now(),
+                }
+            }
+        })
+    }
+
+    fn set_height_band(&mut self, z_min: f64, z_max: f64) -> nmpc_ocp::Result<()> {
+        match self {
+            Self::Inline(c) => c.set_height_band(z_min, z_max),
+            Self::Background { engine, .. } => engine.set_height_band(z_min, z_max).map_err(failure),
+        }
+    }
+
+    fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> nmpc_ocp::Result<()> {
+        match self {
+            Self::Inline(c) => c.set_obstacles(t, spheres),
+            Self::Background { engine, .. } => engine.set_obstacles(t, spheres).map_err(failure),
+        }
+    }
+
+    fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> nmpc_ocp::Result<()> {
+        match self {
+            Self::Inline(c) => c.set_goal(goal, t_start, duration),
+            Self::Background { engine, start } => {
+                engine.set_goal(goal, t_start, duration).map_err(failure)?;
+                // The clock starts once the set-up is made, as a cell's motion does.
+                *start = Instant::now();
+                Ok(())
+            }
+        }
+    }
+
+    fn reference(&self) -> &Reference {
+        match self {
+            Self::Inline(c) => c.reference(),
+            Self::Background { engine, .. } => engine.reference(),
+        }
+    }
+
+    /// One cycle at `t`; in background mode first waits until `t` of wall time.
+    fn step(&mut self, t: f64, measured: &Vector6<f64>) -> nmpc_ocp::Result<(Vector6<f64>, StepInfo, f64)> {
+        match self {
+            Self::Inline(c) => {
+                let (q, info) = c.step(t, measured)?;
+                let data_time = c.prediction().map_or(f64::NEG_INFINITY, |(t0, _)| t0);
+                Ok((q, info, data_time))
+            }
+            Self::Background { engine, start } => {
+                let due = *start + Duration::from_secs_f64(t);
+                let now = Instant::now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+                let (q, info, _) = engine.step(t, Some(measured))?;
+                let data_time = engine
+                    .plan_start()
+                    .map_or(f64::NEG_INFINITY, |t0| t0 - engine.solve_lead());
+                Ok((q, info, data_time))
+            }
+        }
+    }
 }
 
 /// Runs `scenario` to its end time.
@@ -63,13 +188,13 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
         file: scenario.source.clone(),
         source,
     };
-    let settings = scenario.config.controller.clone();
-    let h = settings.cycle;
+    let h = scenario.config.controller.cycle;
     let q0 = scenario.start;
-    let mut c = scenario
-        .controller_mode
-        .build(scenario.config.robot.clone(), settings, &q0)
-        .map_err(controller_error)?;
+    let mode = match scenario.timing {
+        Timing::RealTime => scenario.config.mode,
+        Timing::Deterministic => ExecutionMode::Synchronous,
+    };
+    let mut c = Driver::new(scenario, mode).map_err(controller_error)?;
     let (z_min, z_max) = scenario.height_band;
     c.set_height_band(z_min, z_max).map_err(controller_error)?;
     c.set_obstacles(0.0, &scenario.obstacles_at(0.0))
@@ -91,7 +216,7 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
         }
         let q = servo.position();
         let measured = noise.as_mut().map_or(q, |n| n.measure(&q));
-        let (command, info) = c.step(t, &measured).map_err(controller_error)?;
+        let (command, info, data_time) = c.step(t, &measured).map_err(controller_error)?;
         let q = servo.step(&command);
         let t = t + h;
         samples.push(Sample {
@@ -100,6 +225,7 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
             q,
             reference: c.reference().position(t),
             info,
+            data_time,
         });
     }
     Ok(Run {
@@ -107,5 +233,7 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
         samples,
         motion_end,
         wall_seconds: started.elapsed().as_secs_f64(),
+        timing: scenario.timing,
+        mode,
     })
 }

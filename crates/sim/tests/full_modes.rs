@@ -19,7 +19,9 @@ fn run(formulation: &str) -> Evaluation {
         .replace("end_time = 3.5", "end_time = 2.5");
     assert!(text.contains("end_time = 2.5"));
     let text = format!("{text}\n[controller]\nnmpc = \"full\"\n[ocp]\nformulation = \"{formulation}\"\n");
-    let s = Scenario::from_toml(&text, path.parent().unwrap()).unwrap();
+    let mut s = Scenario::from_toml(&text, path.parent().unwrap()).unwrap();
+    // What the full controllers do, not how fast this machine is: deterministic timing.
+    s.timing = nmpc_sim::scenario::Timing::Deterministic;
     assert_eq!(s.controller_mode, ControllerMode::Full);
     let e = Evaluation::run(&s).unwrap();
     println!("{}", nmpc_sim::report::text_summary(std::slice::from_ref(&e)));

@@ -20,8 +20,13 @@ fn scenario_path(name: &str) -> PathBuf {
         .join(format!("{name}.toml"))
 }
 
+/// The scenario in deterministic timing: these tests check what the controller does, not how
+/// fast this machine is (the real-time runs are `bash ci/main.sh`'s; the latency model's tests
+/// are `crates/ocp/tests/latency.rs`, the verdict's `nmpc_sim::metrics::tests`).
 fn scenario(name: &str) -> Scenario {
-    Scenario::from_file(scenario_path(name)).unwrap()
+    let mut s = Scenario::from_file(scenario_path(name)).unwrap();
+    s.timing = nmpc_sim::scenario::Timing::Deterministic;
+    s
 }
 
 fn evaluate(name: &str) -> Evaluation {
@@ -116,7 +121,9 @@ fn scenarios_encode_the_paper() {
         assert_eq!((s.goal.t_start, s.goal.duration), (0.5, Some(1.5)));
         assert_eq!((s.goal.position_tolerance, s.goal.orientation_tolerance), (1e-3, 1e-3));
         assert_eq!(s.servo, Servo::Ideal);
-        assert_eq!(s.config.controller.solve_deadline, f64::INFINITY);
+        // The controller's default deadline: the scenarios run in real time.
+        assert_eq!(s.config.controller.solve_deadline, 0.030);
+        assert_eq!(s.timing, nmpc_sim::scenario::Timing::RealTime);
         assert_eq!(s.config.controller.ocp.intervals, 10);
         assert_eq!(s.config.controller.control_horizon, 0.040);
     }
@@ -232,7 +239,8 @@ fn moving_central_obstacle_4_4b_meets_the_requirements() {
 fn tracking_with(extra: &str) -> Evaluation {
     let path = scenario_path("4.2-tracking");
     let text = std::fs::read_to_string(&path).unwrap();
-    let s = Scenario::from_toml(&format!("{text}\n{extra}"), path.parent().unwrap()).unwrap();
+    let mut s = Scenario::from_toml(&format!("{text}\n{extra}"), path.parent().unwrap()).unwrap();
+    s.timing = nmpc_sim::scenario::Timing::Deterministic;
     Evaluation::run(&s).unwrap()
 }
 
