@@ -608,9 +608,10 @@ impl Scenario {
         settings
     }
 
-    /// The deadline a solve is judged by: the controller's when finite, else `report_deadline`.
+    /// The deadline a solve is judged by: the configured one when finite (also in deterministic
+    /// timing, where it is not enforced), else `report_deadline`.
     pub fn judged_deadline(&self) -> f64 {
-        let deadline = self.controller_settings().solve_deadline;
+        let deadline = self.config.controller.solve_deadline;
         if deadline.is_finite() {
             deadline
         } else {
