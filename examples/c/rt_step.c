@@ -1,18 +1,23 @@
 /*
- * Real-time proof of nmpc_controller_step in background mode:
+ * Real-time check of nmpc_controller_step in background mode, as a PLC calls it:
  *
- * 1. zero heap allocations per step after warm-up, counted by a malloc/free interposer in this
- *    executable (it sees every allocation of the process: Rust's, IPOPT's, MUMPS', libc's), on
- *    the calling thread only (a thread-local flag is raised around each step());
- * 2. the latency of every step() call, p50 / p99 / max, over CALLS calls.
+ *  - step() is called at the robot cycle (4 ms of wall time, an absolute-time sleep between
+ *    calls), without waiting for the solver thread;
+ *  - the scene: the paper's motion, again every 5 s (reset and set_goal, untimed), with two
+ *    spheres off the path that oscillate (5 cm at 1 rad/s) and are re-sent every cycle with
+ *    their current centre and velocity, as a camera-fed cell does;
+ *  - it counts the heap calls inside step() after warm-up (a malloc interposer on the calling
+ *    thread, heap_counter.h), the latency of every step() (and the worst of set_obstacles(),
+ *    which makes a new set-up, and allocates, when a sphere left its prediction), and the
+ *    statuses and flags.
  *
- *   rt_step [CALLS]      (default 100000; exits non-zero on any allocation in step())
+ *   rt_step [CALLS]      (default 25000, 100 s)
  *
- * The paper's motion runs again every 5 s of controller time (1.5 s of motion, then rest; the
- * reset to the start and set_goal are outside the measurement). To run 100,000 cycles in well under 400 s, the loop does not sleep
- * 4 ms between calls: before each timed call it waits, untimed, until the plans reach 24 cycles
- * (96 ms, all but a cycle of the fine horizon) beyond the last command (nmpc_controller_lead):
- * the steps then wait for the solver thread once per plan, where a real 4 ms cycle finds it.
+ * Exits non-zero when a target is missed: a heap call inside step(), p99 > 50 us, max > 1 ms,
+ * or a stop (STOPPING) while the solver met every deadline (no DEADLINE_HIT: the scene is then
+ * one the controller must run without stopping). With deadline misses, the stops are reported
+ * and the run fails only on the other targets: the machine was too slow for the scene, which is
+ * what the counts say.
  */
 #define _GNU_SOURCE
 #include <math.h>
@@ -48,7 +53,7 @@ static int compare(const void *a, const void *b) {
 }
 
 int main(int argc, char **argv) {
-  const long calls = argc > 1 ? atol(argv[1]) : 100000;
+  const long calls = argc > 1 ? atol(argv[1]) : 25000;
   const long warmup = 1000;
   NmpcController *ctl = NULL;
   NmpcStatus s = nmpc_controller_new("mode = \"background\"\n", &ctl);
@@ -86,13 +91,20 @@ int main(int argc, char **argv) {
 
   double *latency = malloc((size_t)calls * sizeof *latency);
   long statuses[16] = {0};
-  long stopping = 0, deadline = 0;
-  long in_step = 0, per_goal = (long)lround(5.0 / h);
+  long stopping = 0, deadline = 0, degraded = 0, in_step = 0;
+  double set_obstacles_max = 0.0;
+  const long per_goal = (long)lround(5.0 / h);
+  /* The spheres: centres c0 + A sin(w t) e, off the path by some 0.7 m. */
+  const double c0[2][3] = {{0.0, 0.6, -0.4}, {0.9, -0.5, -0.4}}, dir[2][3] = {{1, 0, 0}, {0, 1, 0}};
+  const double amplitude = 0.05, omega = 1.0;
+  struct timespec next;
+  clock_gettime(CLOCK_MONOTONIC, &next);
   const double t_start = now();
   for (long i = 0; i < warmup + calls; ++i) {
     const double t = (double)i * h;
     if (i % per_goal == 0) {
-      /* Untimed, may allocate (planner, mailbox): back at the start, at rest, then the motion. */
+      /* Untimed, may allocate and wait (planner, mailbox, the first plan): back at the start, at
+       * rest, then the motion. The cycle clock starts again after it. */
       memcpy(q, solutions, sizeof q);
       s = nmpc_controller_reset(ctl, t, q);
       /* NMPC_NO_PLAN: reset took effect, the first plan comes later (step() holds still). */
@@ -101,16 +113,35 @@ int main(int argc, char **argv) {
         fprintf(stderr, "set_goal at %.3f s: %s (%s)\n", t, nmpc_status_str(s), nmpc_controller_last_error(ctl));
         return 1;
       }
+      clock_gettime(CLOCK_MONOTONIC, &next);
     }
-    double lead = 0.0;
-    for (int spin = 0; spin < 200000; ++spin) {
-      nmpc_controller_lead(ctl, &lead);
-      if (lead >= 24.0 * h - 1e-9) break;
-      struct timespec nap = {0, 20000};
-      nanosleep(&nap, NULL);
+    NmpcSphere spheres[2];
+    for (int k = 0; k < 2; ++k) {
+      for (int d = 0; d < 3; ++d) {
+        spheres[k].center[d] = c0[k][d] + amplitude * sin(omega * t) * dir[k][d];
+        spheres[k].velocity[d] = amplitude * omega * cos(omega * t) * dir[k][d];
+      }
+      spheres[k].radius = 0.05;
+    }
+    /* The robot cycle: sleep until this call's slot. */
+    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);
+    next.tv_nsec += (long)lround(h * 1e9);
+    while (next.tv_nsec >= 1000000000L) {
+      next.tv_nsec -= 1000000000L;
+      next.tv_sec += 1;
+    }
+    /* The perception update (a new set-up when a sphere left the prediction: that allocates, and
+     * is not step()), then the step. */
+    const int measured = i >= warmup;
+    const double ts = now();
+    s = nmpc_controller_set_obstacles(ctl, t, spheres, 2);
+    if (measured) set_obstacles_max = fmax(set_obstacles_max, now() - ts);
+    if (s != NMPC_OK) {
+      fprintf(stderr, "cycle %ld: set_obstacles: %s (%s)\n", i, nmpc_status_str(s), nmpc_controller_last_error(ctl));
+      return 1;
     }
     NmpcStepInfo info;
-    const int measured = i >= warmup;
+    heap_calls = 0;
     heap_counting = measured;
     const double t0 = now();
     s = nmpc_controller_step(ctl, t, q, q, &info);
@@ -118,13 +149,14 @@ int main(int argc, char **argv) {
     heap_counting = 0;
     if (measured) {
       latency[i - warmup] = t1 - t0;
-      in_step = heap_calls;
+      in_step += heap_calls;
+      if ((unsigned)s < 16) statuses[s]++;
+      degraded += s == NMPC_DEGRADED;
+      if (info.flags & NMPC_FLAG_STOPPING) ++stopping;
+      if (info.flags & NMPC_FLAG_DEADLINE_HIT) ++deadline;
     }
-    if ((unsigned)s < 16) statuses[s]++;
-    if (info.flags & NMPC_FLAG_STOPPING) ++stopping;
-    if (info.flags & NMPC_FLAG_DEADLINE_HIT) ++deadline;
     if (s != NMPC_OK && s != NMPC_DEGRADED) {
-      fprintf(stderr, "step %ld: %s (%s)\n", i, nmpc_status_str(s), nmpc_controller_last_error(ctl));
+      fprintf(stderr, "cycle %ld: %s (%s)\n", i, nmpc_status_str(s), nmpc_controller_last_error(ctl));
       return 1;
     }
   }
@@ -134,16 +166,31 @@ int main(int argc, char **argv) {
   qsort(latency, (size_t)calls, sizeof *latency, compare);
   const double p50 = latency[calls / 2], p99 = latency[(long)(0.99 * (double)(calls - 1))];
   const double max = latency[calls - 1];
-  printf("background step(): %ld calls after %ld warm-up, %.1f s wall\n", calls, warmup, wall);
-  printf("latency p50 %.2f us, p99 %.2f us, max %.2f us\n", p50 * 1e6, p99 * 1e6, max * 1e6);
-  printf("statuses: OK %ld, DEGRADED %ld (cycles with STOPPING: %ld, with DEADLINE_HIT: %ld)\n",
-         statuses[NMPC_OK], statuses[NMPC_DEGRADED], stopping, deadline);
+  printf("background step() at the 4 ms cycle, obstacles re-sent every cycle: %ld calls after %ld warm-up, %.1f s "
+         "wall\n",
+         calls, warmup, wall);
+  printf("step() latency p50 %.2f us, p99 %.2f us, max %.2f us (%ld samples); set_obstacles() max %.2f us\n",
+         p50 * 1e6, p99 * 1e6, max * 1e6, calls, set_obstacles_max * 1e6);
+  printf("statuses: OK %ld, DEGRADED %ld; cycles with STOPPING %ld, with DEADLINE_HIT %ld\n", statuses[NMPC_OK],
+         degraded, stopping, deadline);
   printf("heap calls (malloc/calloc/realloc/free/memalign) inside step(): %ld\n", in_step);
   free(latency);
+  int failed = 0;
   if (in_step != 0) {
     fprintf(stderr, "FAILED: step() allocated %ld times after warm-up\n", in_step);
-    return 1;
+    failed = 1;
   }
-  if (p99 > 50e-6 || max > 1e-3) printf("note: above the targets (p99 <= 50 us, max <= 1 ms)\n");
-  return 0;
+  if (p99 > 50e-6 || max > 1e-3) {
+    fprintf(stderr, "FAILED: latency above the targets (p99 <= 50 us, max <= 1 ms)\n");
+    failed = 1;
+  }
+  if (stopping > 0 && deadline == 0) {
+    fprintf(stderr, "FAILED: %ld stopping cycles while the solver met every deadline\n", stopping);
+    failed = 1;
+  } else if (stopping > 0) {
+    printf("note: %ld stopping cycles after %ld deadline misses (the solver was too slow for the scene here)\n",
+           stopping, deadline);
+  }
+  printf("%s\n", failed ? "FAILED" : "passed");
+  return failed;
 }

@@ -474,8 +474,9 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
     /// Charges the solves' wall time to the caller's clock (`on`), as the simulator's real-time
     /// evaluation does: a solve started at the step of time `t` that took `w` seconds of wall
     /// time is used from the first command due at or after `t + w` (the command of the step at
-    /// `t'` is for `t' + cycle`: a solve within the cycle is in time for its own step's command,
-    /// as in a synchronous cell whose step returns within its cycle). Until then the arm
+    /// `t'` is for `t' + cycle`). It starts from the state the command of its step leaves, at
+    /// `t + cycle`, so that the plan it makes continues the one being followed when it arrives;
+    /// it is therefore used one cycle later than in line even when it is fast. Until then the arm
     /// follows the plan it had (or stops when that runs out), and no other solve starts. Off
     /// (the default), a solve's result is used in the step that ran it. Either way the solve
     /// runs inside [`step`](Self::step), and `solve_deadline` cuts it.
@@ -581,45 +582,56 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
                 self.next_solve = t;
             }
         }
-        // The command of this step is for `t + cycle`: a result ready by then is used for it.
-        let cycle = self.core.settings.cycle;
-        let usable = |ready: f64| t + cycle >= ready - 1e-12;
-        if let Some(f) = &mut self.latency
-            && f.ready.is_some_and(usable)
-        {
-            // The solve in flight reaches the cycle half (its plan, or its report only).
-            self.plan.copy_from(&f.plan);
-            f.ready = None;
+        if self.latency.is_some() {
+            return self.step_with_latency(t, t_call, q_measured);
         }
-        let idle = self.latency.as_ref().is_none_or(|f| f.ready.is_none());
-        if idle && (self.plan.id == 0 || t >= self.next_solve - 1e-12) {
+        if self.plan.id == 0 || t >= self.next_solve - 1e-12 {
             let state = CommandState {
                 t,
                 ..self.cycle.state()
             };
-            let out = match &mut self.latency {
-                Some(f) => &mut f.plan,
-                None => &mut self.plan,
-            };
-            let (adopted, _) = self.core.solve(self.cycle.setup(), &state, out, Budget::Deadline);
+            let (adopted, _) = self
+                .core
+                .solve(self.cycle.setup(), &state, &mut self.plan, Budget::Deadline);
             let s = &self.core.settings;
             self.next_solve = t + if adopted { s.control_horizon } else { s.cycle };
-            if let Some(f) = &mut self.latency {
-                let w = f.plan.report.map_or(0.0, |r| r.seconds);
-                f.ready = Some(t + w);
-                if w > 0.0 {
-                    self.next_solve = self.next_solve.max(t + w);
-                }
-            }
         }
-        // A solve within the cycle is in time for this step's command.
-        if let Some(f) = &mut self.latency
-            && f.ready.is_some_and(usable)
-        {
+        self.cycle.step(t_call, q_measured, Some(&self.plan))
+    }
+
+    /// [`step`](Self::step) with the solves' wall time charged to the clock
+    /// ([`simulate_latency`](Self::simulate_latency)): the result of the solve in flight reaches
+    /// the cycle half once it is due, the cycle half commands, and then the next solve starts,
+    /// from the state that command leaves (at `t + cycle`, a state ahead, as the background
+    /// engine's solves start), its wall time counted from `t`.
+    fn step_with_latency(
+        &mut self,
+        t: f64,
+        t_call: f64,
+        q_measured: &Vector6<f64>,
+    ) -> Result<(Vector6<f64>, StepInfo)> {
+        let Some(f) = self.latency.as_mut() else {
+            return self.cycle.step(t_call, q_measured, Some(&self.plan));
+        };
+        let cycle = self.core.settings.cycle;
+        // The command of this step is for `t + cycle`: a result due by then is used for it.
+        if f.ready.is_some_and(|ready| t + cycle >= ready - 1e-12) {
+            // Its plan, or its report only.
             self.plan.copy_from(&f.plan);
             f.ready = None;
         }
-        self.cycle.step(t_call, q_measured, Some(&self.plan))
+        let out = self.cycle.step(t_call, q_measured, Some(&self.plan))?;
+        if f.ready.is_none() && (self.plan.id == 0 || t >= self.next_solve - 1e-12) {
+            let state = self.cycle.state();
+            let (adopted, _) = self
+                .core
+                .solve(self.cycle.setup(), &state, &mut f.plan, Budget::Deadline);
+            let w = f.plan.report.map_or(0.0, |r| r.seconds);
+            f.ready = Some(t + w);
+            let s = &self.core.settings;
+            self.next_solve = (t + if adopted { s.control_horizon } else { s.cycle }).max(t + w);
+        }
+        Ok(out)
     }
 
     /// Solves the OCP for the current set-up from the command `state` (its time is the start of

@@ -1,7 +1,8 @@
 //! The latency model of the real-time simulation ([`Nmpc::simulate_latency`], issue 16): a solve
-//! started at `t` that took `w` of wall time is used from the first command due at or after
-//! `t + w`, the arm follows the plan it had meanwhile, and a solve over its deadline is never
-//! adopted (with or without the latency model).
+//! started in the step at `t` (from the state at `t + h` that step's command leaves) that took
+//! `w` of wall time is used from the first command due at or after `t + w`, the arm follows the
+//! plan it had meanwhile, and a solve over its deadline is never adopted (with or without the
+//! latency model).
 //!
 //! The solver here is IPOPT behind a wrapper that reports a fixed wall time for every solve, so
 //! that the solves take an exact time on the simulated clock whatever the machine's load.
@@ -75,7 +76,8 @@ fn a_solve_longer_than_the_control_horizon_leaves_the_arm_on_the_previous_plan_f
         let (t0, _) = c.prediction().unwrap_or((f64::NEG_INFINITY, &[]));
         if info.solved {
             adopted += 1;
-            let ready = t0 + info.solve_seconds;
+            // The solve ran in the step at t0 - h (its plan starts at the state of t0).
+            let ready = t0 - h + info.solve_seconds;
             assert_eq!(info.solve_seconds, 0.041);
             assert!(
                 t_command >= ready - 1e-9 && t_command - h < ready - 1e-9,
@@ -91,8 +93,10 @@ fn a_solve_longer_than_the_control_horizon_leaves_the_arm_on_the_previous_plan_f
         }
         stopping += usize::from(adopted > 0 && info.flags & flags::STOPPING != 0);
     }
-    // 3.5 s at one solve per 44 ms (41 ms, on the 4 ms grid); and the next plan, started on the
-    // arrival of the last, always arrives before that one's 100 ms run out.
+    // 3.5 s at one solve per 11 cycles: the solve of the step at t is busy until t + 41 ms, so
+    // the next starts in the step at t + 44 ms; its result is in time for the command of
+    // t + 44 ms (made in the step at t + 40 ms). The next plan always arrives before the last
+    // one's 100 ms run out.
     assert_eq!(stopping, 0, "stopping cycles after the first plan");
     assert!((78..=80).contains(&adopted), "{adopted} plans adopted");
     let (p, o) = pose_errors(c.robot(), &q, &goal_pose(-0.405));
