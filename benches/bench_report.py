@@ -330,17 +330,22 @@ def rt_section(path):
     text = open(path).read()
 
     def grab(pattern):
-        m = re.search(pattern, text)
+        m = re.search(pattern, text, re.M)
         return m.groups() if m else None
 
     lat = grab(r"latency p50 ([\d.]+) us, p99 ([\d.]+) us, max ([\d.]+) us")
-    calls = grab(r"background step\(\): (\d+) calls after (\d+) warm-up, ([\d.]+) s wall")
+    calls = grab(r"(\d+) calls after (\d+) warm-up, ([\d.]+) s wall")
+    set_obstacles = grab(r"set_obstacles\(\) max ([\d.]+) us")
+    verdict = grab(r"^(passed|FAILED)$")
     heap = grab(r"inside step\(\): (\d+)")
     status = grab(r"statuses: (.*)")
     fifo = grab(r"calling thread: (.*)")
     out = ["| quantity | value | target |", "|---|---|---|"]
     if calls:
-        out.append(f"| calls (after warm-up) | {int(calls[0]):,} (after {int(calls[1]):,}), {calls[2]} s wall | |")
+        out.append(
+            f"| calls (after warm-up) | {int(calls[0]):,} (after {int(calls[1]):,}), {calls[2]} s wall, "
+            "paced at the 4 ms cycle, obstacles re-sent every cycle | |"
+        )
     if fifo:
         out.append(f"| calling thread | {fifo[0]} | |")
     if heap:
@@ -348,7 +353,11 @@ def rt_section(path):
     if lat:
         out += [f"| latency p50 | {lat[0]} µs | |", f"| latency p99 | {lat[1]} µs | ≤ 50 µs |", f"| latency max | {lat[2]} µs | ≤ 1 ms |"]
     if status:
-        out.append(f"| statuses | {status[0]} | |")
+        out.append(f"| statuses | {status[0]} | no stop while no deadline is missed |")
+    if set_obstacles:
+        out.append(f"| `set_obstacles()` max (not a `step()`; allocates on a new set-up) | {set_obstacles[0]} µs | |")
+    if verdict:
+        out.append(f"| verdict of `rt_step` | {verdict[0]} | |")
     return "\n".join(out)
 
 

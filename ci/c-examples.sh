@@ -6,8 +6,10 @@
 #  3. the C example (both modes; and the full 6-DOF controller in background mode) and the C++
 #     example run, then under AddressSanitizer + UBSan, with leak detection, and must report
 #     nothing;
-#  4. the real-time proof: zero heap allocations in step() (background mode, after warm-up) and
-#     its latency over 100,000 calls (examples/c/rt_step.c);
+#  4. the real-time check (examples/c/rt_step.c): step() in background mode at the 4 ms cycle,
+#     obstacles re-sent every cycle, RT_CALLS calls (default 25,000, 100 s); fails on a heap
+#     call inside step() after warm-up, p99 > 50 us, max > 1 ms, or a stop while no deadline
+#     was missed;
 #  5. the fuzz targets under libFuzzer (cargo fuzz, coverage-guided; on stable Rust with
 #     --sanitizer none), from the committed corpus, FUZZ_SECONDS per target (docs/c-api.md).
 set -euo pipefail
@@ -15,7 +17,7 @@ cd "$(dirname "$0")/.."
 
 CBINDGEN_VERSION=0.29.4
 CARGO_FUZZ_VERSION=0.13.2
-RT_CALLS=${RT_CALLS:-100000}
+RT_CALLS=${RT_CALLS:-25000}
 FUZZ_SECONDS=${FUZZ_SECONDS:-20}
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
@@ -98,7 +100,7 @@ grep -q "LeakSanitizer: detected memory leaks" "$WORK/leak.log"
 echo "negative control: a leaked controller is reported by LeakSanitizer"
 unset ASAN_OPTIONS UBSAN_OPTIONS
 
-echo "== real-time proof: background step(), $RT_CALLS calls"
+echo "== real-time check: background step() at the 4 ms cycle, $RT_CALLS calls"
 "$WORK/rt_step" "$RT_CALLS"
 echo "== fuzz: libFuzzer (cargo fuzz $CARGO_FUZZ_VERSION, --sanitizer none), corpus + ${FUZZ_SECONDS} s per target"
 if [ "$(cargo fuzz --version 2>/dev/null)" != "cargo-fuzz $CARGO_FUZZ_VERSION" ]; then

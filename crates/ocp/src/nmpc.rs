@@ -575,10 +575,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
             // A miss stopped the arm: plan the goal again from here (as the background mode does).
             let start = CommandState { t, ..state };
             if let Some(reference) = self.cycle.setup().replanned_from_rest(&self.planner, &start) {
-                let mut setup = self.cycle.setup().clone();
-                setup.reference = reference;
-                setup.epoch += 1;
-                self.install_replanned(setup);
+                self.replan(reference);
                 self.next_solve = t;
             }
         }
@@ -640,6 +637,21 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
     /// set-up's epoch. Returns whether the solution was adopted, and the flags of the solve.
     pub fn solve_from(&mut self, state: &CommandState, out: &mut Plan, budget: Budget) -> (bool, u32) {
         self.core.solve(self.cycle.setup(), state, out, budget)
+    }
+
+    /// The goal planned again from the rest state after a miss: `reference` replaces the
+    /// set-up's, in a new epoch, as [`install_replanned`](Self::install_replanned) does with a
+    /// whole set-up (without copying the rest of it).
+    fn replan(&mut self, reference: Reference) {
+        let carried = self.core.carry_epoch == Some(self.cycle.setup().epoch);
+        let setup = self.cycle.setup_mut();
+        setup.reference = reference;
+        setup.epoch += 1;
+        let epoch = setup.epoch;
+        self.forget();
+        if carried {
+            self.core.carry_epoch = Some(epoch);
+        }
     }
 
     /// Replaces the set-up by `setup`, the goal planned again from the rest state after a miss
