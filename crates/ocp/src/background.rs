@@ -169,7 +169,9 @@ impl Background {
     /// # Errors
     /// As [`CycleController::new`] and [`Planner::new`]; [`Error::Config`] when the thread
     /// cannot start.
-    pub fn new<O: HorizonOcp, S: OcpSolver<O>>(controller: Nmpc<O, S>) -> Result<Self, Error> {
+    pub fn new<O: HorizonOcp, S: OcpSolver<O>>(mut controller: Nmpc<O, S>) -> Result<Self, Error> {
+        // A plan is in time when it arrives before its start, a lead after its state.
+        controller.set_late_is_miss(false);
         let settings = controller.settings().clone();
         let robot = controller.robot().clone();
         let q = controller.command();

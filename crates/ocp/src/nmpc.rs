@@ -333,6 +333,11 @@ struct SolveCore<O: HorizonOcp, S: OcpSolver<O>> {
     failures: u32,
     next_id: u64,
     report_seq: u64,
+    /// A solve that ends past its deadline is late and not adopted, even a converged one: where
+    /// the deadline is the budget of the command (synchronous mode, in line or with the latency
+    /// model). The background engine turns it off: its plans start a lead after the state they
+    /// are solved from, and one that arrives within the lead is in time.
+    late_is_miss: bool,
 }
 
 /// How long one solve may run.
@@ -398,6 +403,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
                 failures: 0,
                 next_id: 1,
                 report_seq: 0,
+                late_is_miss: true,
                 settings,
             },
             next_solve: 0.0,
@@ -639,6 +645,13 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
         self.core.solve(self.cycle.setup(), state, out, budget)
     }
 
+    /// Whether a solve that ends past its deadline is late and not adopted (the default, for
+    /// the synchronous mode); the background engine adopts it when it arrives in time for its
+    /// plan's start.
+    pub(crate) fn set_late_is_miss(&mut self, on: bool) {
+        self.core.late_is_miss = on;
+    }
+
     /// The goal planned again from the rest state after a miss: `reference` replaces the
     /// set-up's, in a new epoch, as [`install_replanned`](Self::install_replanned) does with a
     /// whole set-up (without copying the rest of it).
@@ -746,7 +759,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
         self.carry_epoch = None;
         // The solver checks its deadline between iterations: one that converged in the iteration
         // that crossed it is late all the same, and a late plan is not adopted.
-        let late = budget == Budget::Deadline && report.seconds > self.settings.solve_deadline;
+        let late = self.late_is_miss && budget == Budget::Deadline && report.seconds > self.settings.solve_deadline;
         match report.status {
             SolveStatus::Converged | SolveStatus::Acceptable if !late => {
                 self.adopt(t, state.plan, setup.epoch, out);
