@@ -25,7 +25,7 @@
 //!   robot gets its commands every cycle from the plan it had (or is stopped when that runs out),
 //!   and no other solve starts. This is a cell whose solve never blocks its cycle (what the
 //!   synchronous mode would be with the solve off the real-time thread), with no prediction
-//!   ahead: a solve starts from the state at `t`.
+//!   beyond the cycle: a solve starts after the step at `t`, from the state its command leaves.
 //! * `mode = "background"`: the C ABI's own engine ([`Background`]), its solver thread and all,
 //!   with `step(t)` called at `t` of wall time after the start (a paced loop). The simulated
 //!   clock is the wall clock, so the engine is not modelled but run: what it does on this machine
@@ -80,7 +80,9 @@ pub struct Run {
 
 /// The controller as the loop drives it: in line (synchronous), or the background engine.
 enum Driver {
-    Inline(Box<dyn DynController>),
+    /// The controller, and how long before its plans' start their information was current (a
+    /// cycle with the latency model: a solve after the step at `t` starts at `t + h`).
+    Inline(Box<dyn DynController>, f64),
     Background {
         engine: Box<Background>,
         /// The wall time of `t = 0`.
@@ -102,9 +104,11 @@ impl Driver {
         let q0 = scenario.start;
         Ok(match mode {
             ExecutionMode::Synchronous => {
+                let latency = scenario.timing == Timing::RealTime;
+                let lag = if latency { settings.cycle } else { 0.0 };
                 let mut c = scenario.controller_mode.build(robot, settings, &q0)?;
-                c.simulate_latency(scenario.timing == Timing::RealTime);
-                Self::Inline(c)
+                c.simulate_latency(latency);
+                Self::Inline(c, lag)
             }
             ExecutionMode::Background => {
                 let mut engine = Box::new(match scenario.controller_mode {
@@ -122,21 +126,21 @@ impl Driver {
 
     fn set_height_band(&mut self, z_min: f64, z_max: f64) -> nmpc_ocp::Result<()> {
         match self {
-            Self::Inline(c) => c.set_height_band(z_min, z_max),
+            Self::Inline(c, _) => c.set_height_band(z_min, z_max),
             Self::Background { engine, .. } => engine.set_height_band(z_min, z_max).map_err(failure),
         }
     }
 
     fn set_obstacles(&mut self, t: f64, spheres: &[(Vector3<f64>, Vector3<f64>, f64)]) -> nmpc_ocp::Result<()> {
         match self {
-            Self::Inline(c) => c.set_obstacles(t, spheres),
+            Self::Inline(c, _) => c.set_obstacles(t, spheres),
             Self::Background { engine, .. } => engine.set_obstacles(t, spheres).map_err(failure),
         }
     }
 
     fn set_goal(&mut self, goal: &Isometry3<f64>, t_start: f64, duration: Option<f64>) -> nmpc_ocp::Result<()> {
         match self {
-            Self::Inline(c) => c.set_goal(goal, t_start, duration),
+            Self::Inline(c, _) => c.set_goal(goal, t_start, duration),
             Self::Background { engine, start } => {
                 engine.set_goal(goal, t_start, duration).map_err(failure)?;
                 // The clock starts once the set-up is made, as a cell's motion does.
@@ -148,7 +152,7 @@ impl Driver {
 
     fn reference(&self) -> &Reference {
         match self {
-            Self::Inline(c) => c.reference(),
+            Self::Inline(c, _) => c.reference(),
             Self::Background { engine, .. } => engine.reference(),
         }
     }
@@ -156,9 +160,9 @@ impl Driver {
     /// One cycle at `t`; in background mode first waits until `t` of wall time.
     fn step(&mut self, t: f64, measured: &Vector6<f64>) -> nmpc_ocp::Result<(Vector6<f64>, StepInfo, f64)> {
         match self {
-            Self::Inline(c) => {
+            Self::Inline(c, lag) => {
                 let (q, info) = c.step(t, measured)?;
-                let data_time = c.prediction().map_or(f64::NEG_INFINITY, |(t0, _)| t0);
+                let data_time = c.prediction().map_or(f64::NEG_INFINITY, |(t0, _)| t0 - *lag);
                 Ok((q, info, data_time))
             }
             Self::Background { engine, start } => {
