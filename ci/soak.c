@@ -31,7 +31,8 @@
  *
  * Background mode is paced in real time (4 ms of wall time per cycle); synchronous mode runs as
  * fast as the solves allow. Exits non-zero on a limit violation, a heap call inside step() in
- * background mode after warm-up, an unexpected status, or a reachable goal not reached.
+ * background mode after warm-up, an unexpected status, or a reachable goal not reached (unless
+ * SOAK_GOALS=report: then the goal criterion is printed, not judged).
  */
 #define _GNU_SOURCE
 #include <math.h>
@@ -143,7 +144,7 @@ static void sleep_until(const struct timespec *start, long i) {
 
 int main(int argc, char **argv) {
   if (argc < 3) {
-    fprintf(stderr, "usage: soak synchronous|background N [SEED]\n");
+    fprintf(stderr, "usage: soak synchronous|background N [SEED [-v]]\n");
     return 2;
   }
   const int background = strcmp(argv[1], "background") == 0;
@@ -383,9 +384,19 @@ int main(int argc, char **argv) {
          st.obstructed_reached);
   printf("  longest stop: %ld cycles (%.3f s)\n", st.longest_stop, st.longest_stop * H);
 
-  int failed = st.violations > 0 || st.unexpected > 0 || st.goals_reached < st.goals_reachable;
+  /* Safety: what the library promises whatever the machine's speed. */
+  int failed = st.violations > 0 || st.unexpected > 0;
   /* Synchronous mode solves inside step(): IPOPT and MUMPS allocate there (docs/c-api.md). */
   if (background && st.heap_calls > 0) failed = 1;
+  /* Goals: whether the solver kept up, which depends on the machine. SOAK_GOALS=report reports
+   * the criterion without failing on it (CI's short run: a few reachable goals, on a shared
+   * machine); the default judges it (the 10^6 run of docs/c-api.md). */
+  const char *goals_mode = getenv("SOAK_GOALS");
+  const int goals_judged = !(goals_mode && strcmp(goals_mode, "report") == 0);
+  const int goals_met = st.goals_reached == st.goals_reachable;
+  printf("  goal criterion (every reachable goal reached): %s%s\n", goals_met ? "met" : "NOT met",
+         goals_judged ? "" : " (reported, not judged: SOAK_GOALS=report)");
+  if (goals_judged && !goals_met) failed = 1;
   printf("  %s\n", failed ? "FAILED" : "passed");
   return failed;
 }

@@ -6,6 +6,7 @@
 # goals reached against reachable, and the longest stop (docs/c-api.md, "What can go wrong").
 #
 #   bash ci/soak.sh [N] [SEED]
+#   SOAK_GOALS=report bash ci/soak.sh N     # the goal criterion printed, not judged (CI)
 #
 # The library is built with the test hooks (cargo feature fault-injection) and copied out at once;
 # the next ci/install.sh rebuilds the shipped one without them (only nmpc-ffi recompiles).
