@@ -3,9 +3,10 @@
  * p = (0.110, -0.350, -0.405) m to (0.780, 0.390, -0.405) m, pointing down (R = diag(-1, 1, -1)),
  * from t0 = 0.5 s to t1 = 2 s, on a 4 ms cycle, with an ideal robot (measured = commanded).
  *
- *   paper_motion [synchronous|background] [CONFIG.toml]
+ *   paper_motion [synchronous|background] [CONFIG.toml [SECONDS]]
  *
- * Without CONFIG.toml the paper's defaults are used (config/paper.toml), in the given mode.
+ * Without CONFIG.toml the paper's defaults are used (config/paper.toml), in the given mode. The
+ * run lasts SECONDS of controller time (default 3.5).
  *
  * Background mode is paced in real time (one step every 4 ms), as a PLC would call it.
  * Exits 0 when the final tool position is within 1 mm of the goal and no call failed (DEGRADED
@@ -14,6 +15,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
@@ -74,7 +76,8 @@ int main(int argc, char **argv) {
   else if (s != NMPC_OK) return fail(ctl, "reset", s);
   if ((s = nmpc_controller_set_goal(ctl, goal, 0.5, 1.5)) != NMPC_OK) return fail(ctl, "set_goal", s);
 
-  const int cycles = (int)lround(3.5 / h);
+  const double seconds = argc > 3 ? atof(argv[3]) : 3.5;
+  const int cycles = (int)lround((seconds > 0.0 ? seconds : 3.5) / h);
   int degraded = 0;
   double worst_error = 0.0, slowest_solve = 0.0;
   struct timespec next;
