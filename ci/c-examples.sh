@@ -67,9 +67,10 @@ echo "== run"
 # The full 6-DOF controller through the same library, in background mode (issue 13): the paper's
 # motion must reach its goal. The direct formulation with a 50 ms deadline (its solves take 4-8 ms
 # per IPOPT iteration here; the paper's formulation, at 8 ms, does not keep up in real time:
-# docs/full.md). The run lasts 5 s: it misses deadlines on this machine and recovers from them
-# (CI on 2026-12-17 11:55 UTC: 167 degraded cycles, 1.88 mm short of the goal at 3.5 s); what
-# that costs in real time is bash ci/main.sh's verdict, not this check's.
+# docs/full.md). The run lasts 5 s, and on until the goal is reached (at most 20 s more): it misses
+# deadlines on this machine and recovers from them (CI on 2026-12-17 11:55 UTC: 167 degraded
+# cycles, 1.88 mm short of the goal at 3.5 s); what that costs in real time is bash ci/main.sh's
+# verdict, not this check's.
 sed -e 's/^nmpc = "decomposed"/nmpc = "full"/' -e 's/^solve_deadline = inf.*/solve_deadline = 0.05/' \
     -e 's/^formulation = "differential"/formulation = "direct"/' config/deterministic.toml > "$WORK/full_background.toml"
 grep -q '^nmpc = "full"' "$WORK/full_background.toml"
@@ -87,7 +88,8 @@ grep -q '^dt = 0.02' "$WORK/asan_background.toml"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:exitcode=86
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 "$WORK/paper_motion_asan" synchronous config/deterministic.toml
-# 5 s: the check here is the sanitizers'; reaching the goal late on a slow machine is not a finding.
+# 5 s and on until the goal is reached: the check here is the sanitizers'; reaching the goal late
+# on a slow machine is not a finding.
 "$WORK/paper_motion_asan" background "$WORK/asan_background.toml" 5.0
 "$WORK/paper_motion_cpp_asan" config/deterministic.toml
 # Negative control: a controller that is never freed must be reported (LeakSanitizer sees the

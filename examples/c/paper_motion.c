@@ -8,7 +8,10 @@
  * Without CONFIG.toml the paper's defaults are used (config/paper.toml), in the given mode. The
  * run lasts SECONDS of controller time (default 3.5).
  *
- * Background mode is paced in real time (one step every 4 ms), as a PLC would call it.
+ * Background mode is paced in real time (one step every 4 ms), as a PLC would call it. Where the
+ * solver misses its deadlines (a slow or loaded machine), the arm stops and the goal is planned
+ * again from rest, so it arrives later: a background run goes on past SECONDS until the tool is
+ * within 1 mm of the goal, for at most 20 s more, and prints when it got there.
  * Exits 0 when the final tool position is within 1 mm of the goal and no call failed (DEGRADED
  * cycles are counted, not fatal: the default wall-clock deadline may be hit on a loaded machine).
  */
@@ -78,11 +81,13 @@ int main(int argc, char **argv) {
 
   const double seconds = argc > 3 ? atof(argv[3]) : 3.5;
   const int cycles = (int)lround((seconds > 0.0 ? seconds : 3.5) / h);
-  int degraded = 0;
+  const int most = cycles + (background ? (int)lround(20.0 / h) : 0);
+  int degraded = 0, ran = 0;
   double worst_error = 0.0, slowest_solve = 0.0;
   struct timespec next;
   clock_gettime(CLOCK_MONOTONIC, &next);
-  for (int i = 0; i < cycles; ++i) {
+  double pose[16];
+  for (int i = 0; i < most; ++i) {
     NmpcStepInfo info;
     s = nmpc_controller_step(ctl, i * h, q, q, &info);
     if (s == NMPC_DEGRADED) {
@@ -100,15 +105,20 @@ int main(int argc, char **argv) {
       }
       clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);
     }
+    ran = i + 1;
+    if (ran >= cycles) {
+      if ((s = nmpc_fk(ctl, q, pose)) != NMPC_OK) return fail(ctl, "nmpc_fk", s);
+      const double dx = pose[3] - goal[3], dy = pose[7] - goal[7], dz = pose[11] - goal[11];
+      if (sqrt(dx * dx + dy * dy + dz * dz) < 1e-3) break;
+    }
   }
 
-  double pose[16];
   if ((s = nmpc_fk(ctl, q, pose)) != NMPC_OK) return fail(ctl, "nmpc_fk", s);
   const double dx = pose[3] - goal[3], dy = pose[7] - goal[7], dz = pose[11] - goal[11];
   const double error = sqrt(dx * dx + dy * dy + dz * dz);
-  printf("%d cycles, %d degraded; slowest adopted solve %.1f ms; tracking error during the motion <= %.3f mm; "
+  printf("%d cycles (%.2f s), %d degraded; slowest adopted solve %.1f ms; tracking error during the motion <= %.3f mm; "
          "final error %.4f mm\n",
-         cycles, degraded, slowest_solve * 1e3, worst_error * 1e3, error * 1e3);
+         ran, ran * h, degraded, slowest_solve * 1e3, worst_error * 1e3, error * 1e3);
   nmpc_controller_free(ctl);
   if (error >= 1e-3) {
     fprintf(stderr, "FAILED: final error %.4f mm (limit 1 mm), %d degraded cycles\n", error * 1e3, degraded);

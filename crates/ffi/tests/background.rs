@@ -143,6 +143,23 @@ fn pace(start: Instant, i: usize) {
     }
 }
 
+/// Cycles a motion test may run on past its planned length until the goal is reached (20 s).
+///
+/// The motion tests are about the hand-over (no plan lost, the last set-up reached, the motion
+/// resumed after a stop). How soon the goal is reached depends on whether IPOPT meets its deadline
+/// on this shared machine: where it does not, every miss stops the arm and the goal is planned
+/// again from rest (issue 17, item 1), and the motion ends later. CI, with IPOPT at 4-5 ms per
+/// iteration, saw the full arm 489 mm short after 8 s with 15 stops; so a test runs on, paced,
+/// until the tool is within its tolerance of the goal and prints how long that took. It fails
+/// if that never happens within `SETTLE_CYCLES`, or on any stop no failed solve explains.
+const SETTLE_CYCLES: usize = 5000;
+
+/// Whether a motion test's run is over at cycle `i` of `planned`: past its planned length with the
+/// tool within `tolerance` of `goal` (m), or out of `SETTLE_CYCLES`.
+fn motion_over(ctl: &Ctl, i: usize, planned: usize, q: &[f64; 6], goal: [f64; 3], tolerance: f64) -> bool {
+    i + 1 >= planned + SETTLE_CYCLES || (i + 1 >= planned && goal_error(ctl, q, goal) < tolerance)
+}
+
 fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(ocp: &Ocp) {
     let _turn = real_time();
     let mut ctl = Ctl::new(ocp.config).unwrap();
@@ -214,7 +231,8 @@ fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal(ocp: &Ocp) 
     let mut commands = Vec::new();
     let mut stops = Stops::new(ocp);
     let mut first_stop = None;
-    for i in 0..1500 {
+    let mut cycles = 0;
+    for i in 0..1500 + SETTLE_CYCLES {
         pace(start, i);
         let t = i as f64 * H;
         if i == 250 {
@@ -233,16 +251,21 @@ fn a_stalled_solver_stops_the_arm_and_the_motion_resumes_to_the_goal(ocp: &Ocp) 
         stops.record(i, &info, (250..400).contains(&i));
         q = cmd;
         commands.push(cmd);
+        cycles = i + 1;
+        if motion_over(&ctl, i, 1500, &q, GOAL, 1e-4) && !stops.stopped {
+            break;
+        }
     }
     let error = goal_error(&ctl, &q, GOAL);
     println!(
         "{}: first stop at {first_stop:?} s, {} stop(s), {} stopping cycles, {} cycles reporting a failed \
-         solve, final error {:.4} mm",
+         solve, final error {:.4} mm after {:.2} s",
         ocp.name,
         stops.stops,
         stops.cycles,
         stops.failures,
-        error * 1e3
+        error * 1e3,
+        cycles as f64 * H
     );
     assert!(stops.stops > 0, "the stall caused a miss");
     assert!(!stops.stopped, "the motion resumed after the stop");
@@ -290,9 +313,11 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal(ocp: &Ocp) {
     let mut q = q0;
     let mut commands = Vec::new();
     let mut stops = Stops::new(ocp);
-    // 8 s: each shortest-duration goal runs at a limit, and on a loaded machine its solves miss
-    // and the arm is recovered from rest more than once (CI saw the full arm 120 mm short at 5 s).
-    for i in 0..2000 {
+    // 8 s, and on until the last goal is reached (`SETTLE_CYCLES`): each shortest-duration goal
+    // runs at a limit, and on a loaded machine its solves miss and the arm is recovered from rest
+    // more than once.
+    let mut cycles = 0;
+    for i in 0..2000 + SETTLE_CYCLES {
         pace(start, i);
         let t = i as f64 * H;
         // Mid-motion, set-ups one or two cycles apart, each replacing the one before before a
@@ -311,15 +336,20 @@ fn set_ups_in_quick_succession_while_moving_end_at_the_last_goal(ocp: &Ocp) {
         stops.record(i, &info, false);
         q = cmd;
         commands.push(cmd);
+        cycles = i + 1;
+        if motion_over(&ctl, i, 2000, &q, last, 1e-4) && !stops.stopped {
+            break;
+        }
     }
     let error = goal_error(&ctl, &q, last);
     println!(
-        "{}: {} stop(s), {} stopping cycles, {} cycles reporting a failed solve, final error {:.4} mm",
+        "{}: {} stop(s), {} stopping cycles, {} cycles reporting a failed solve, final error {:.4} mm after {:.2} s",
         ocp.name,
         stops.stops,
         stops.cycles,
         stops.failures,
-        error * 1e3
+        error * 1e3,
+        cycles as f64 * H
     );
     assert!(
         stops.unexplained().is_empty(),
@@ -351,31 +381,41 @@ fn obstacles_re_sent_every_cycle_do_not_starve_the_plans(ocp: &Ocp) {
         velocity: v,
         radius: 0.05,
     };
-    // 6 s: the motion ends at 2 s (3.5 s for the full OCP's slower one), and solves over the
-    // deadline next to the spheres stop the arm now and then; each stop is recovered from rest
-    // (issue 17, item 1), which takes time on a loaded machine (CI saw 62 mm left at 4 s).
+    // 6 s, and on until the goal is reached (`SETTLE_CYCLES`): the motion ends at 2 s (3.5 s for
+    // the full OCP's slower one), and solves over the deadline next to the spheres stop the arm
+    // now and then; each stop is recovered from rest (issue 17, item 1), which takes time on a
+    // loaded machine (CI saw 65 mm left at 6 s).
     const CYCLES: usize = 1500;
     let start = Instant::now();
     let mut q = q0;
-    let (mut adopted, mut stopping) = (0, 0);
-    for i in 0..CYCLES {
+    let (mut adopted, mut stopping, mut cycles) = (0, 0, 0);
+    for i in 0..CYCLES + SETTLE_CYCLES {
         pace(start, i);
         let t = i as f64 * H;
         assert_eq!(ctl.obstacles(t, &[fixed, moving_at(t)]), NMPC_OK, "{}", ctl.error());
         let (s, cmd, info) = ctl.step(t, &q);
         assert!(s.wrote_command(), "cycle {i}: {s:?}");
-        adopted += usize::from(info.solved != 0);
-        stopping += usize::from(info.flags & NMPC_FLAG_STOPPING != 0);
+        if i < CYCLES {
+            adopted += usize::from(info.solved != 0);
+        }
+        let stopped = info.flags & NMPC_FLAG_STOPPING != 0;
+        stopping += usize::from(stopped);
         q = cmd;
+        cycles = i + 1;
+        if motion_over(&ctl, i, CYCLES, &q, GOAL, 1e-3) && !stopped {
+            break;
+        }
     }
     let error = goal_error(&ctl, &q, GOAL);
     println!(
-        "{}: re-sent obstacles: {adopted} plans adopted in {CYCLES} cycles, {stopping} stopping cycles, final error {:.4} mm",
+        "{}: re-sent obstacles: {adopted} plans adopted in {CYCLES} cycles, {stopping} stopping cycles, final error {:.4} mm after {:.2} s",
         ocp.name,
-        error * 1e3
+        error * 1e3,
+        cycles as f64 * H
     );
     // One plan per control horizon (40 ms = 10 cycles) when nothing starves them: 150; solves
-    // over the deadline cost some, so the bound is loose: a starved hand-over adopts one.
+    // over the deadline cost some, so the bound is loose: a starved hand-over adopts one (CI, at
+    // 4-5 ms per IPOPT iteration, adopted 77).
     assert!(adopted >= 40, "{adopted} plans adopted in {CYCLES} cycles");
     assert!(error < 0.01, "final error {error} m");
 }
