@@ -178,7 +178,7 @@ pub fn any_controller(setup: &Setup) -> (Box<dyn DynController>, Vector6<f64>) {
 }
 
 /// The controller of `setup` over the OCP `O` (`setup.mode` is not read), as [`any_controller`].
-pub fn controller<O: HorizonOcp + Nlp>(setup: &Setup) -> (Nmpc<O>, Vector6<f64>) {
+pub fn controller<O: HorizonOcp + Nlp + nmpc_ocp::sqp::Staged>(setup: &Setup) -> (Nmpc<O>, Vector6<f64>) {
     let (robot, settings, q0) = settings_of(setup);
     let mut c = match Nmpc::<O>::new(robot, settings, &q0) {
         Ok(c) => c,

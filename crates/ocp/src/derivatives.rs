@@ -530,6 +530,12 @@ pub(crate) mod test_hooks {
 /// OCP hand themselves to IPOPT the same way.
 macro_rules! impl_nlp {
     ($problem:ty) => {
+        impl $crate::sqp::Staged for $problem {
+            fn stage_homes(&self) -> $crate::sqp::StageHomes {
+                $crate::sqp::StageHomes::of(&self.layout)
+            }
+        }
+
         impl $crate::ipopt::Nlp for $problem {
             fn sizes(&self) -> $crate::ipopt::Sizes {
                 $crate::ipopt::Sizes {

@@ -17,9 +17,12 @@
 //!   `step()` that never waits (the C ABI's `mode = "background"`, and the simulator's);
 //! * [`full`]: the full 6-DOF OCP of Table 3's baselines ([`FullController`] is [`Nmpc`] over
 //!   it) and the [`ControllerMode`] switch;
+//! * [`sqp`]: the structure-exploiting SQP on `nmpc-qp`, the other solver ([`backend`] picks
+//!   one by `[ocp] solver`);
 //! * [`settings`], [`error`].
 #![deny(missing_docs)]
 
+pub mod backend;
 pub mod background;
 pub mod config;
 pub mod cycle;
@@ -34,7 +37,9 @@ pub mod orientation;
 pub mod problem;
 pub mod reference;
 pub mod settings;
+pub mod sqp;
 
+pub use backend::Backend;
 pub use config::{Config, ExecutionMode};
 pub use cycle::{CommandState, CycleController, Plan, Setup, Wrist};
 pub use error::{Error, Result};
@@ -45,4 +50,5 @@ pub use nmpc::{Budget, Controller, ControllerSettings, DynController, Nmpc, Step
 pub use orientation::OrientationController;
 pub use problem::{Instance, Problem, Sphere};
 pub use reference::{Reference, SampledTrajectory};
-pub use settings::{Formulation, OcpSettings, Weights};
+pub use settings::{Formulation, OcpSettings, SolverKind, SqpHessian, SqpMode, SqpSettings, Weights};
+pub use sqp::SqpSolver;

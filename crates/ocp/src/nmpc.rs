@@ -36,6 +36,7 @@
 //! constraints soft ([`flags::SOFT_CONSTRAINT`]): the exact penalty drives the wrist point out as
 //! fast as the limits allow, instead of making the OCP infeasible.
 
+use crate::backend::Backend;
 #[cfg(doc)]
 use crate::cycle::Wrist;
 use crate::cycle::{CommandState, CycleController, Plan, Setup};
@@ -43,7 +44,7 @@ use crate::envelope::LimitEnvelope;
 use crate::error::{Error, Result};
 use crate::full::{ControllerMode, FullController};
 use crate::horizon::{HorizonOcp, OcpSolver};
-use crate::ipopt::{Point, SolveReport, SolveStatus, Solver};
+use crate::ipopt::{Point, SolveReport, SolveStatus};
 use crate::problem::{Problem, Sphere};
 use crate::reference::{Reference, SampledTrajectory};
 use crate::settings::OcpSettings;
@@ -293,7 +294,7 @@ impl Solution {
 /// [`Controller`], or the full one, [`FullController`]) and the solver
 /// `S` behind it (IPOPT by default): the solve half (the OCP and its warm starts) and the cycle
 /// half ([`CycleController`]) that follows the adopted [`Plan`].
-pub struct Nmpc<O: HorizonOcp, S: OcpSolver<O> = Solver<O>> {
+pub struct Nmpc<O: HorizonOcp, S: OcpSolver<O> = Backend<O>> {
     planner: Planner,
     core: SolveCore<O, S>,
     /// The cycle half; its set-up is the one the solves read.

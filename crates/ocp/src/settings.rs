@@ -17,6 +17,66 @@ pub enum Formulation {
     Direct,
 }
 
+/// Which method solves the OCP.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverKind {
+    /// IPOPT 3.11 with MUMPS (the paper's solver and the default).
+    #[default]
+    Ipopt,
+    /// The structure-exploiting SQP on the Riccati interior point of `nmpc-qp`
+    /// ([`crate::sqp`]).
+    Sqp,
+}
+
+/// How far one SQP solve goes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SqpMode {
+    /// Iterate to IPOPT's tolerances (the default).
+    #[default]
+    Converged,
+    /// The real-time iteration: one QP per solve, the full step.
+    Rti,
+}
+
+/// The Hessian of the SQP's QPs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SqpHessian {
+    /// The exact Hessian of the Lagrangian, with the inertia correction (the default).
+    #[default]
+    Exact,
+    /// The cost's Hessian only, without the rows' curvature: Gauss–Newton for the differential
+    /// formulation, whose cost is quadratic in the variables.
+    Cost,
+}
+
+/// Settings of the SQP backend (`[ocp.sqp]`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SqpSettings {
+    /// Converged or real-time iteration.
+    pub mode: SqpMode,
+    /// The QP's Hessian.
+    pub hessian: SqpHessian,
+    /// The initial complementarity of each QP's interior point (`nmpc_qp::Settings::mu0`).
+    /// Default 1e8: on the paper's motion with a sphere, 1 left the QP in numerical trouble
+    /// (its multipliers diverged) and took 24-37 interior-point iterations per QP, 1e4 took 14-15,
+    /// 1e8 at most 8 SQP iterations per solve (`docs/ocp.md`, "The SQP backend").
+    pub qp_mu0: f64,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        Self {
+            mode: SqpMode::Converged,
+            hessian: SqpHessian::Exact,
+            qp_mu0: 1e8,
+        }
+    }
+}
+
 /// The weights `μ = [μ_u, μ_q̈, μ_p]` of the running cost (10c), in SI units.
 ///
 /// The paper gives `μ = [1e4, 1e2, 1e4]`. Its positions are in millimetres: with `μ_p = 1e4`
@@ -89,10 +149,15 @@ pub struct OcpSettings {
     /// out at the same rate. Also used to relax the height band from a start outside it.
     /// Default 0.03 per interval.
     pub sphere_decay: f64,
-    /// IPOPT `tol`. Default 1e-8 (the paper's).
+    /// IPOPT `tol` (and the SQP backend's, with the same meaning). Default 1e-8 (the paper's).
     pub tol: f64,
     /// IPOPT `max_iter`. Default 300 (100 missed the goal by 17 mm in one scene, `docs/ocp.md`).
+    /// The SQP backend's iteration cap too.
     pub max_iter: u32,
+    /// The solver: IPOPT (default) or the SQP backend.
+    pub solver: SolverKind,
+    /// Settings of the SQP backend.
+    pub sqp: SqpSettings,
 }
 
 impl Default for OcpSettings {
@@ -112,6 +177,8 @@ impl Default for OcpSettings {
             sphere_decay: 0.03,
             tol: 1e-8,
             max_iter: 300,
+            solver: SolverKind::Ipopt,
+            sqp: SqpSettings::default(),
         }
     }
 }
@@ -174,6 +241,9 @@ impl OcpSettings {
         }
         if self.max_iter == 0 {
             return bad("ocp.max_iter", "must be at least 1".into());
+        }
+        if !(self.sqp.qp_mu0.is_finite() && self.sqp.qp_mu0 > 0.0) {
+            return bad("ocp.sqp.qp_mu0", format!("{} must be positive", self.sqp.qp_mu0));
         }
         Ok(())
     }

@@ -2,7 +2,8 @@
 //! no Rust heap allocation, also in the cycles that solve the OCP, for the decomposed and the
 //! full OCP in both formulations. A counting global allocator sees every Rust allocation;
 //! IPOPT's and MUMPS' own (C++/Fortran) allocations are not ours and not counted (the C API's
-//! `examples/c/rt_step.c` counts those for `step()` in background mode).
+//! `examples/c/rt_step.c` counts those for `step()` in background mode). The SQP backend
+//! (`[ocp] solver = "sqp"`) is checked the same way: its QP memory is sized by the first solve.
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
@@ -12,21 +13,26 @@ mod counting;
 
 use common::*;
 use nalgebra::Vector3;
-use nmpc_ocp::{Formulation, FullProblem, Problem};
+use nmpc_ocp::{Formulation, FullProblem, Problem, SolverKind};
 
 /// The paper's motion with one sphere near the path (slack rows in the OCP): warm-up for 0.2 s,
 /// then every step counted until `until`.
 fn run<O: Ocp>(formulation: Formulation, until: f64, min_solves: usize) {
+    run_with::<O>(SolverKind::Ipopt, formulation, until, min_solves);
+}
+
+fn run_with<O: Ocp>(solver: SolverKind, formulation: Formulation, until: f64, min_solves: usize) {
     counting::assert_counter_works();
 
     let mut settings = deterministic();
     settings.ocp.formulation = formulation;
+    settings.ocp.solver = solver;
     let (mut c, q0) = paper_controller_of::<O>(settings, -0.405);
     let robot = c.robot().clone();
     let p = c.reference().wrist_point(&robot, 1.25);
     let center = p + Vector3::new(p.x, p.y, 0.0).normalize() * 0.05;
     c.set_obstacles(0.0, &[(center, Vector3::zeros(), 0.05)]).unwrap();
-    let label = format!("{} ({formulation:?})", O::NAME);
+    let label = format!("{} ({formulation:?}, {solver:?})", O::NAME);
     let h = c.settings().cycle;
     let mut q = q0;
     let (mut solves, mut counted) = (0, 0);
@@ -63,4 +69,15 @@ fn full_paper_formulation_steps_and_solves_make_no_rust_allocation_after_warm_up
 #[test]
 fn full_direct_formulation_steps_and_solves_make_no_rust_allocation_after_warm_up() {
     run::<FullProblem>(Formulation::Direct, 2.0, 40);
+}
+
+#[test]
+fn sqp_steps_and_solves_make_no_rust_allocation_after_warm_up() {
+    run_with::<Problem>(SolverKind::Sqp, Formulation::Differential, 2.5, 50);
+    run_with::<Problem>(SolverKind::Sqp, Formulation::Direct, 2.5, 50);
+}
+
+#[test]
+fn sqp_full_steps_and_solves_make_no_rust_allocation_after_warm_up() {
+    run_with::<FullProblem>(SolverKind::Sqp, Formulation::Direct, 2.0, 40);
 }

@@ -1,5 +1,5 @@
 //! The configuration files in `config/` say what they are (issue 17, item 12): `paper.toml` is
-//! `Config::default()` with every key written out, and the other two differ from it only where
+//! `Config::default()` with every key written out, and the others differ from it only where
 //! their header says. The expected tables are serialised from the defaults, so a new setting or
 //! a changed default fails here until the files are updated.
 
@@ -64,4 +64,12 @@ fn background_and_deterministic_differ_only_where_they_say() {
     let (table, config) = file("deterministic.toml");
     assert_same("deterministic.toml", &table, &want);
     assert_eq!(config.controller.solve_deadline, f64::INFINITY);
+
+    let mut want = defaults();
+    if let Some(Value::Table(o)) = want.get_mut("ocp") {
+        o.insert("solver".into(), Value::String("sqp".into()));
+    }
+    let (table, config) = file("realtime.toml");
+    assert_same("realtime.toml", &table, &want);
+    assert_eq!(config.controller.ocp.solver, nmpc_ocp::SolverKind::Sqp);
 }

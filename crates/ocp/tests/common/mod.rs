@@ -155,7 +155,7 @@ pub struct Cycle {
 
 /// An OCP the tests run the controller over: the decomposed [`Problem`] or the [`FullProblem`]
 /// (IPOPT behind both).
-pub trait Ocp: HorizonOcp + Nlp {
+pub trait Ocp: HorizonOcp + Nlp + nmpc_ocp::sqp::Staged + Clone {
     /// For messages.
     const NAME: &'static str;
 }

@@ -1,0 +1,477 @@
+//! A structure-exploiting SQP for the controller's OCPs, on the Riccati interior point of
+//! [`nmpc_qp`] (in the spirit of acados' SQP on HPIPM): IPOPT's problem, solved another way.
+//!
+//! * **The same OCP.** The SQP reads the OCP through the NLP interface IPOPT reads it through
+//!   ([`crate::ipopt::Nlp`]: the exact gradient, Jacobian and Lagrangian Hessian), and puts every
+//!   entry into its stage ([`staging`]). Nothing of the OCP is implemented twice.
+//! * **One iteration.** At `x̄` with multipliers `λ̄`: the QP of the step (the Lagrangian Hessian
+//!   at `(x̄, λ̄)`, or only the cost's, [`SqpHessian`]), solved by the Riccati interior point; if
+//!   the QP is not strictly convex, a multiple of the identity, growing tenfold from
+//!   `1e-8`, is added to every stage's Hessian (the inertia correction of IPOPT, stage by stage
+//!   in one go) and the QP solved again.
+//! * **Globalisation** (`converged`): a backtracking line search on the exact L1 merit function
+//!   `f + ν Σ_r viol_r`, with `ν` kept above the largest row multiplier; the multipliers move by
+//!   the same step. `rti` takes the full step of one QP.
+//! * **Termination** (`converged`) as IPOPT's: the scaled optimality error
+//!   `max(dual / s_d, primal, compl / s_d) ≤ tol` with IPOPT's `s_d` (`s_max = 100`), and the
+//!   unscaled dual, primal and complementarity errors within IPOPT's `dual_inf_tol` (1),
+//!   `constr_viol_tol` (1e-4) and `compl_inf_tol` (1e-4).
+//! * **Real time.** Every buffer is sized when the solver is built or when the pattern of fixed
+//!   variables first changes (a warm-up); a solve allocates nothing, takes no lock, and checks
+//!   its deadline before every iteration and inside the QP.
+
+pub mod staging;
+
+use crate::error::Result;
+use crate::horizon::{HorizonOcp, OcpSolver};
+use crate::ipopt::{Nlp, Point, SolveReport, SolveStatus};
+use crate::problem::Layout;
+use crate::settings::{OcpSettings, SqpHessian, SqpMode};
+use nmpc_qp::{OcpQp, Settings as QpSettings, Solution, Status as QpStatus, Workspace};
+use staging::{Home, Staging};
+use std::time::Instant;
+
+/// The stage of every variable and the interval of every dynamics row of an OCP ([`staging`]).
+#[derive(Debug, Clone)]
+pub struct StageHomes {
+    pub(crate) vars: Vec<Home>,
+    pub(crate) dynamics: Vec<Option<usize>>,
+}
+
+impl StageHomes {
+    pub(crate) fn of(layout: &Layout) -> Self {
+        let (vars, dynamics) = staging::homes(layout);
+        Self { vars, dynamics }
+    }
+}
+
+/// An OCP whose variables and rows have stages ([`staging`]): both OCPs of the controller.
+pub trait Staged {
+    /// Where each variable and row lives.
+    fn stage_homes(&self) -> StageHomes;
+}
+
+/// Prints every SQP iteration to stderr (diagnostics; allocates while on).
+static TRACE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Turns the iteration trace on stderr on or off (diagnostics only: it allocates).
+#[doc(hidden)]
+pub fn set_trace(on: bool) {
+    TRACE.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
+fn tracing() -> bool {
+    TRACE.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Armijo's constant of the line search.
+const ARMIJO: f64 = 1e-4;
+/// The shortest step the line search tries before it takes the step anyway.
+const MIN_STEP: f64 = 1e-6;
+/// IPOPT's `s_max` of the scaled optimality error.
+const S_MAX: f64 = 100.0;
+/// IPOPT's default `constr_viol_tol`, `dual_inf_tol` and `compl_inf_tol`.
+const CONSTR_VIOL_TOL: f64 = 1e-4;
+const DUAL_INF_TOL: f64 = 1.0;
+const COMPL_INF_TOL: f64 = 1e-4;
+/// Inertia correction: first and largest multiple of the identity.
+const DELTA_FIRST: f64 = 1e-8;
+const DELTA_MAX: f64 = 1e4;
+
+/// The QP of one pattern of fixed variables and its memory.
+struct QpParts {
+    staging: Staging,
+    qp: OcpQp,
+    ws: Workspace,
+    sol: Solution,
+}
+
+/// Values of the NLP at one point.
+struct Eval {
+    f: f64,
+    g: Vec<f64>,
+    grad: Vec<f64>,
+}
+
+/// The SQP solver of one OCP (module docs).
+pub struct SqpSolver<O> {
+    ocp: O,
+    mode: SqpMode,
+    hessian: SqpHessian,
+    qp_mu0: f64,
+    tol: f64,
+    max_iter: u32,
+    homes: Vec<Home>,
+    dynamics: Vec<Option<usize>>,
+    point: Point,
+    /// The QP's result in the NLP's signs (multipliers), and the step.
+    qp_point: Point,
+    dx: Vec<f64>,
+    bounds: [Vec<f64>; 4],
+    fixed: Vec<bool>,
+    at: Eval,
+    trial: Eval,
+    trial_x: Vec<f64>,
+    jac: Vec<f64>,
+    hess: Vec<f64>,
+    /// Scratch: `∇f + ∇gᵀλ`.
+    lagrangian: Vec<f64>,
+    jac_rows: Vec<usize>,
+    jac_cols: Vec<usize>,
+    parts: Option<QpParts>,
+    /// The merit function's penalty, kept across solves of one instance.
+    nu: f64,
+    /// QP iterations of the last solve.
+    qp_iterations: usize,
+}
+
+impl<O: Nlp + Staged> SqpSolver<O> {
+    /// An SQP solver of `ocp`.
+    pub fn new(ocp: O, settings: &OcpSettings) -> Self {
+        let sizes = ocp.sizes();
+        let (n, m) = (sizes.variables, sizes.constraints);
+        let StageHomes { vars: homes, dynamics } = ocp.stage_homes();
+        let mut rows = vec![0i32; sizes.jacobian_nonzeros];
+        let mut cols = vec![0i32; sizes.jacobian_nonzeros];
+        ocp.jacobian_structure(&mut rows, &mut cols);
+        let to_usize = |v: &i32| usize::try_from(*v).unwrap_or(0);
+        let point = || Point {
+            x: vec![0.0; n],
+            z_l: vec![0.0; n],
+            z_u: vec![0.0; n],
+            lambda: vec![0.0; m],
+        };
+        let eval = || Eval {
+            f: 0.0,
+            g: vec![0.0; m],
+            grad: vec![0.0; n],
+        };
+        Self {
+            ocp,
+            mode: settings.sqp.mode,
+            hessian: settings.sqp.hessian,
+            qp_mu0: settings.sqp.qp_mu0,
+            tol: settings.tol,
+            max_iter: settings.max_iter,
+            homes,
+            dynamics,
+            point: point(),
+            qp_point: point(),
+            dx: vec![0.0; n],
+            bounds: [vec![0.0; n], vec![0.0; n], vec![0.0; m], vec![0.0; m]],
+            fixed: vec![false; n],
+            at: eval(),
+            trial: eval(),
+            trial_x: vec![0.0; n],
+            jac: vec![0.0; sizes.jacobian_nonzeros],
+            hess: vec![0.0; sizes.hessian_nonzeros],
+            lagrangian: vec![0.0; n],
+            jac_rows: rows.iter().map(to_usize).collect(),
+            jac_cols: cols.iter().map(to_usize).collect(),
+            parts: None,
+            nu: 0.0,
+            qp_iterations: 0,
+        }
+    }
+
+    /// QP iterations of the last solve (all its SQP iterations together).
+    pub fn qp_iterations(&self) -> usize {
+        self.qp_iterations
+    }
+
+    /// The QP parts for the current pattern of fixed variables (built on first use or change).
+    fn prepare_parts(&mut self) {
+        if self.parts.as_ref().is_some_and(|p| p.staging.fixes(&self.fixed)) {
+            return;
+        }
+        let staging = Staging::new(&self.ocp, &self.homes, &self.dynamics, &self.fixed);
+        let qp = OcpQp::new(staging.dims());
+        let settings = QpSettings {
+            max_iter: 100,
+            tol_stat: 1e-10,
+            tol_eq: 1e-10,
+            tol_ineq: 1e-10,
+            tol_comp: 1e-10,
+            mu0: self.qp_mu0,
+            ..QpSettings::default()
+        };
+        let ws = Workspace::new(staging.dims(), settings).unwrap_or_else(|e| unreachable!("QP settings: {e}"));
+        let sol = Solution::new(staging.dims());
+        self.parts = Some(QpParts { staging, qp, ws, sol });
+    }
+
+    fn evaluate(ocp: &mut O, x: &[f64], out: &mut Eval) {
+        out.f = ocp.objective(x);
+        ocp.constraints(x, &mut out.g);
+        ocp.gradient(x, &mut out.grad);
+    }
+
+    /// `Σ_r viol_r`: how far the rows `g` are outside their bounds.
+    fn violation(&self, g: &[f64]) -> f64 {
+        let [_, _, g_l, g_u] = &self.bounds;
+        g.iter()
+            .zip(g_l.iter().zip(g_u))
+            .map(|(&v, (&l, &u))| (l - v).max(0.0) + (v - u).max(0.0))
+            .sum()
+    }
+
+    /// IPOPT's optimality errors at the current point: `(scaled, dual, primal, compl)`.
+    fn optimality(&mut self) -> (f64, f64, f64, f64) {
+        let [x_l, x_u, g_l, g_u] = &self.bounds;
+        let p = &self.point;
+        self.lagrangian.copy_from_slice(&self.at.grad);
+        for e in 0..self.jac.len() {
+            self.lagrangian[self.jac_cols[e]] += self.jac[e] * p.lambda[self.jac_rows[e]];
+        }
+        let (mut dual, mut compl) = (0.0f64, 0.0f64);
+        let mut sum = 0.0;
+        let mut count = 0usize;
+        for v in 0..p.x.len() {
+            if self.fixed[v] {
+                continue;
+            }
+            dual = dual.max((self.lagrangian[v] - p.z_l[v] + p.z_u[v]).abs());
+            if x_l[v] > -crate::ipopt::INFINITY * 0.5 {
+                compl = compl.max(p.z_l[v] * (p.x[v] - x_l[v]));
+            }
+            if x_u[v] < crate::ipopt::INFINITY * 0.5 {
+                compl = compl.max(p.z_u[v] * (x_u[v] - p.x[v]));
+            }
+            sum += p.z_l[v].abs() + p.z_u[v].abs();
+            count += 1;
+        }
+        let g = &self.at.g;
+        let mut primal = 0.0f64;
+        for r in 0..g.len() {
+            primal = primal.max(g_l[r] - g[r]).max(g[r] - g_u[r]);
+            let lam = p.lambda[r];
+            sum += lam.abs();
+            count += 1;
+            if g_l[r] == g_u[r] {
+                continue;
+            }
+            if lam < 0.0 {
+                compl = compl.max(-lam * (g[r] - g_l[r]).max(0.0));
+            } else if lam > 0.0 {
+                compl = compl.max(lam * (g_u[r] - g[r]).max(0.0));
+            }
+        }
+        let s_d = (S_MAX.max(sum / count.max(1) as f64)) / S_MAX;
+        (dual.max(compl) / s_d, dual, primal, compl)
+    }
+
+    /// One solve (module docs).
+    fn run(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
+        let start = Instant::now();
+        self.qp_iterations = 0;
+        {
+            let [x_l, x_u, g_l, g_u] = &mut self.bounds;
+            self.ocp.bounds(x_l, x_u, g_l, g_u);
+        }
+        let (x_l, x_u) = (&self.bounds[0], &self.bounds[1]);
+        for v in 0..self.point.x.len() {
+            self.fixed[v] = x_l[v] == x_u[v];
+            self.point.x[v] = self.point.x[v].clamp(x_l[v], x_u[v].max(x_l[v]));
+        }
+        if !warm {
+            self.point.z_l.fill(0.0);
+            self.point.z_u.fill(0.0);
+            self.point.lambda.fill(0.0);
+        }
+        let report = |status, iterations, objective, start: Instant| SolveReport {
+            status,
+            ipopt_status: 0,
+            iterations,
+            objective,
+            seconds: start.elapsed().as_secs_f64(),
+        };
+        if !self.point.x.iter().all(|v| v.is_finite()) {
+            return report(SolveStatus::Failed, 0, f64::NAN, start);
+        }
+        self.prepare_parts();
+        Self::evaluate(&mut self.ocp, &self.point.x, &mut self.at);
+        self.ocp.jacobian_values(&self.point.x, &mut self.jac);
+        let mut iterations = 0u32;
+        loop {
+            let (scaled, dual, primal, compl) = self.optimality();
+            if tracing() {
+                eprintln!(
+                    "sqp it {iterations:3} f {:.6e} scaled {scaled:.2e} dual {dual:.2e} primal {primal:.2e} compl {compl:.2e} nu {:.2e}",
+                    self.at.f, self.nu
+                );
+            }
+            let converged = scaled.max(primal) <= self.tol
+                && dual <= DUAL_INF_TOL
+                && primal <= CONSTR_VIOL_TOL
+                && compl <= COMPL_INF_TOL;
+            if converged || (self.mode == SqpMode::Rti && iterations == 1) {
+                return report(SolveStatus::Converged, iterations, self.at.f, start);
+            }
+            if !(self.at.f.is_finite() && scaled.is_finite() && primal.is_finite()) {
+                return report(SolveStatus::Failed, iterations, self.at.f, start);
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                return report(SolveStatus::DeadlineHit, iterations, self.at.f, start);
+            }
+            if iterations >= self.max_iter {
+                return report(SolveStatus::IterationLimit, iterations, self.at.f, start);
+            }
+            iterations += 1;
+            match self.step(deadline) {
+                Ok(()) => {}
+                Err(status) => return report(status, iterations, self.at.f, start),
+            }
+        }
+    }
+
+    /// One SQP iteration from the current point: the QP, the line search, the new point.
+    fn step(&mut self, deadline: Option<Instant>) -> std::result::Result<(), SolveStatus> {
+        // The Hessian: the exact one first (if asked for), then the cost's, then the cost's with
+        // a growing multiple of the identity, until the QP is strictly convex.
+        let mut exact = self.hessian == SqpHessian::Exact;
+        let mut delta = 0.0;
+        loop {
+            if exact {
+                self.ocp
+                    .hessian_values(&self.point.x, 1.0, &self.point.lambda, &mut self.hess);
+            } else {
+                self.qp_point.lambda.fill(0.0);
+                self.ocp
+                    .hessian_values(&self.point.x, 1.0, &self.qp_point.lambda, &mut self.hess);
+            }
+            let Some(parts) = self.parts.as_mut() else {
+                return Err(SolveStatus::Failed);
+            };
+            let bounds = [&self.bounds[0][..], &self.bounds[1], &self.bounds[2], &self.bounds[3]];
+            parts.staging.fill(
+                &mut parts.qp,
+                &self.point.x,
+                bounds,
+                &self.at.grad,
+                &self.at.g,
+                &self.jac,
+                &self.hess,
+                delta,
+            );
+            let status = nmpc_qp::solve_until(&mut parts.ws, &parts.qp, &mut parts.sol, deadline);
+            self.qp_iterations += parts.ws.info().iterations;
+            match status {
+                QpStatus::Solved => break,
+                QpStatus::NotPositiveDefinite | QpStatus::NumericalTrouble | QpStatus::MaxIterations
+                    if exact || delta < DELTA_MAX =>
+                {
+                    if tracing() {
+                        let info = parts.ws.info();
+                        eprintln!(
+                            "    qp {status:?} its {} exact {exact} delta {delta:.1e} res {:.1e} {:.1e} {:.1e} mu {:.1e}",
+                            info.iterations, info.res_stat, info.res_eq, info.res_ineq, info.mu
+                        );
+                    }
+                    if exact {
+                        exact = false;
+                    } else {
+                        delta = if delta == 0.0 { DELTA_FIRST } else { delta * 10.0 };
+                    }
+                }
+                QpStatus::DeadlineHit => return Err(SolveStatus::DeadlineHit),
+                QpStatus::PrimalInfeasible => return Err(SolveStatus::Infeasible),
+                _ => return Err(SolveStatus::Failed),
+            }
+        }
+        let Some(parts) = self.parts.as_mut() else {
+            return Err(SolveStatus::Failed);
+        };
+        if tracing() {
+            let info = parts.ws.info();
+            eprintln!(
+                "    qp {:?} its {} exact {exact} delta {delta:.1e} res {:.1e} {:.1e} {:.1e} mu {:.1e} {:.0} us",
+                info.status,
+                info.iterations,
+                info.res_stat,
+                info.res_eq,
+                info.res_ineq,
+                info.mu,
+                info.solve_time.as_secs_f64() * 1e6
+            );
+        }
+        parts.staging.read(&parts.sol, &mut self.dx, &mut self.qp_point);
+
+        // The penalty of the merit function exceeds every row multiplier.
+        let largest = self.qp_point.lambda.iter().fold(0.0f64, |a, l| a.max(l.abs()));
+        self.nu = self.nu.max(1.1 * largest + 1e-6);
+        let viol = self.violation(&self.at.g);
+        let merit = self.at.f + self.nu * viol;
+        let slope: f64 = self.at.grad.iter().zip(&self.dx).map(|(g, d)| g * d).sum::<f64>() - self.nu * viol;
+        let mut alpha = 1.0;
+        loop {
+            let (x_l, x_u) = (&self.bounds[0], &self.bounds[1]);
+            for v in 0..self.dx.len() {
+                self.trial_x[v] = (self.point.x[v] + alpha * self.dx[v]).clamp(x_l[v], x_u[v].max(x_l[v]));
+            }
+            Self::evaluate(&mut self.ocp, &self.trial_x, &mut self.trial);
+            if self.mode == SqpMode::Rti {
+                break;
+            }
+            let trial_merit = self.trial.f + self.nu * self.violation(&self.trial.g);
+            // A slope at the rounding level of the merit (the QP's own residuals) is no descent
+            // test: the step is taken whole.
+            let noise = 1e-12 * merit.abs().max(1e-12);
+            if trial_merit <= merit + ARMIJO * alpha * slope.min(0.0) || slope >= -noise || alpha <= MIN_STEP {
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if tracing() {
+            let step = self.dx.iter().fold(0.0f64, |a, d| a.max(d.abs()));
+            eprintln!("    alpha {alpha:.2e} |dx| {step:.2e} slope {slope:.2e} merit {merit:.6e}");
+        }
+        // The new point: the primal step of the line search, and the QP's multipliers (the full
+        // dual step: they belong to the new linearisation, whatever the primal step length).
+        std::mem::swap(&mut self.point.x, &mut self.trial_x);
+        std::mem::swap(&mut self.at, &mut self.trial);
+        self.point.lambda.copy_from_slice(&self.qp_point.lambda);
+        self.point.z_l.copy_from_slice(&self.qp_point.z_l);
+        self.point.z_u.copy_from_slice(&self.qp_point.z_u);
+        self.ocp.jacobian_values(&self.point.x, &mut self.jac);
+        Ok(())
+    }
+}
+
+/// The SQP as the controller's solver ([`crate::horizon`]).
+impl<O: HorizonOcp + Nlp + Staged> OcpSolver<O> for SqpSolver<O> {
+    fn build(ocp: O, settings: &OcpSettings) -> Result<Self> {
+        Ok(Self::new(ocp, settings))
+    }
+
+    fn ocp(&self) -> &O {
+        &self.ocp
+    }
+
+    fn ocp_mut(&mut self) -> &mut O {
+        &mut self.ocp
+    }
+
+    fn point(&self) -> &Point {
+        &self.point
+    }
+
+    fn ocp_and_point_mut(&mut self) -> (&O, &mut Point) {
+        (&self.ocp, &mut self.point)
+    }
+
+    fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
+        let start = Instant::now();
+        // A panic in an evaluation ends the solve as IPOPT's callback boundary ends it; the next
+        // solve starts again from the point, which a panic leaves finite or is refused.
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run(warm, deadline))) {
+            Ok(report) => report,
+            Err(_) => SolveReport {
+                status: SolveStatus::CallbackPanicked,
+                ipopt_status: 0,
+                iterations: 0,
+                objective: f64::NAN,
+                seconds: start.elapsed().as_secs_f64(),
+            },
+        }
+    }
+}

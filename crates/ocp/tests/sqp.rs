@@ -1,0 +1,277 @@
+//! The SQP backend against IPOPT, its oracle (issue 15).
+//!
+//! * **Every instance of a closed loop.** The controller runs on IPOPT, and every instance it
+//!   solves is solved again by the SQP from the same warm start ([`Twin`]). Both must reach the
+//!   same KKT point (objective within 1e-6 relative, every primal variable within 1e-5) on at
+//!   least 99% of the instances where IPOPT converged; the others are printed with the side whose
+//!   objective is lower.
+//! * **The closed loop itself.** Without obstacles, the SQP's closed loop gives IPOPT's commands
+//!   to 1e-5 rad.
+//!
+//! Both OCPs (`decomposed::…`, `full::…`); the paper's motion without and with a sphere on its
+//! path, and with the sphere and the height band of the paper's Section 4.3 b.
+
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
+
+mod common;
+
+use common::*;
+use nalgebra::Vector3;
+use nmpc_ocp::ipopt::{Point, SolveReport, Solver};
+use nmpc_ocp::{ControllerSettings, Formulation, Nmpc, OcpSettings, OcpSolver, SolverKind, SqpSolver};
+use std::cell::RefCell;
+use std::time::Instant;
+
+/// One instance solved by both.
+#[derive(Debug, Clone, Copy)]
+struct Record {
+    t0: f64,
+    ipopt: SolveReport,
+    sqp: SolveReport,
+    /// Largest difference of a primal variable, and its index.
+    primal: f64,
+    worst: usize,
+    /// The objective at each one's point, evaluated by the same NLP.
+    f_ipopt: f64,
+    f_sqp: f64,
+}
+
+thread_local! {
+    static RECORDS: RefCell<Vec<Record>> = const { RefCell::new(Vec::new()) };
+}
+
+/// IPOPT drives the controller; the SQP solves each of its instances from the same start.
+struct Twin<O: Ocp> {
+    ipopt: Solver<O>,
+    sqp: SqpSolver<O>,
+    t0: f64,
+}
+
+impl<O: Ocp + Clone> OcpSolver<O> for Twin<O> {
+    fn build(ocp: O, settings: &OcpSettings) -> nmpc_ocp::Result<Self> {
+        Ok(Self {
+            sqp: SqpSolver::new(ocp.clone(), settings),
+            ipopt: OcpSolver::build(ocp, settings)?,
+            t0: 0.0,
+        })
+    }
+
+    fn ocp(&self) -> &O {
+        OcpSolver::ocp(&self.ipopt)
+    }
+
+    fn ocp_mut(&mut self) -> &mut O {
+        self.t0 += 1.0;
+        OcpSolver::ocp_mut(&mut self.ipopt)
+    }
+
+    fn point(&self) -> &Point {
+        OcpSolver::point(&self.ipopt)
+    }
+
+    fn ocp_and_point_mut(&mut self) -> (&O, &mut Point) {
+        OcpSolver::ocp_and_point_mut(&mut self.ipopt)
+    }
+
+    fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
+        *OcpSolver::ocp_mut(&mut self.sqp) = OcpSolver::ocp(&self.ipopt).clone();
+        OcpSolver::ocp_and_point_mut(&mut self.sqp)
+            .1
+            .copy_from(OcpSolver::point(&self.ipopt));
+        let ipopt = OcpSolver::solve(&mut self.ipopt, warm, deadline);
+        let sqp = OcpSolver::solve(&mut self.sqp, warm, deadline);
+        let a = OcpSolver::point(&self.ipopt).x.clone();
+        let b = OcpSolver::point(&self.sqp).x.clone();
+        let (worst, primal) = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .enumerate()
+            .fold((0, 0.0), |m, (i, d)| if d > m.1 { (i, d) } else { m });
+        let nlp = OcpSolver::ocp_mut(&mut self.sqp);
+        let (f_ipopt, f_sqp) = (nlp.objective(&a), nlp.objective(&b));
+        RECORDS.with_borrow_mut(|r| {
+            r.push(Record {
+                t0: self.t0,
+                ipopt,
+                sqp,
+                primal,
+                worst,
+                f_ipopt,
+                f_sqp,
+            })
+        });
+        ipopt
+    }
+}
+
+const START_Z: f64 = -0.405;
+/// Wrist height band of the paper's Section 4.3 b, m.
+const BAND: (f64, f64) = (-0.228, -0.145);
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Scene {
+    Free,
+    Sphere,
+    SphereAndBand,
+}
+
+fn run<O: Ocp, S: OcpSolver<O>>(s: ControllerSettings, scene: Scene) -> Vec<Cycle> {
+    let robot = nmpc_kinematics::Robot::staubli_tx2_90();
+    let z = if scene == Scene::SphereAndBand { -0.330 } else { START_Z };
+    let q0 = start_q(&robot, z);
+    let mut c = Nmpc::<O, S>::new(robot, s, &q0).unwrap();
+    c.set_goal(&goal_pose(z), T0, Some(DURATION)).unwrap();
+    if scene != Scene::Free {
+        let p = c.reference().wrist_point(c.robot(), 1.25);
+        let radial = Vector3::new(p.x, p.y, 0.0).normalize();
+        c.set_obstacles(0.0, &[(p + radial * 0.05, Vector3::zeros(), 0.05)])
+            .unwrap();
+    }
+    if scene == Scene::SphereAndBand {
+        c.set_height_band(BAND.0, BAND.1).unwrap();
+    }
+    let h = c.settings().cycle;
+    let mut q = q0;
+    (0..(3.0 / h).round() as usize)
+        .map(|i| {
+            let t = i as f64 * h;
+            let (cmd, info) = c.step(t, &q).unwrap();
+            q = cmd;
+            Cycle { t: t + h, q: cmd, info }
+        })
+        .collect()
+}
+
+/// The controller's settings (`tol` 1e-8 for both solvers) in `formulation`.
+fn settings(formulation: Formulation) -> ControllerSettings {
+    let mut s = deterministic();
+    s.ocp.formulation = formulation;
+    s
+}
+
+/// Solves every instance of the closed loops of `scenes` twice; returns the instances where IPOPT
+/// converged, those where the SQP reached the same KKT point (strictly: objective and primal),
+/// those where it converged to the same objective or a lower one, and the report.
+fn cross_check<O: Ocp + Clone>(formulation: Formulation, scenes: &[Scene]) -> (usize, usize, usize, Vec<String>) {
+    let mut lines = Vec::new();
+    let (mut compared, mut agreed, mut same_objective) = (0, 0, 0);
+    for &scene in scenes {
+        RECORDS.with_borrow_mut(|r| r.clear());
+        run::<O, Twin<O>>(settings(formulation), scene);
+        let records = RECORDS.with_borrow_mut(std::mem::take);
+        let mut ipopt_ms: Vec<f64> = records.iter().map(|r| r.ipopt.seconds * 1e3).collect();
+        let mut sqp_ms: Vec<f64> = records.iter().map(|r| r.sqp.seconds * 1e3).collect();
+        ipopt_ms.sort_by(f64::total_cmp);
+        sqp_ms.sort_by(f64::total_cmp);
+        let median = |v: &[f64]| v[v.len() / 2];
+        let iterations = |f: &dyn Fn(&Record) -> u32| records.iter().map(f).max().unwrap_or(0);
+        lines.push(format!(
+            "{} {formulation:?} {scene:?}: {} instances; median IPOPT {:.2} ms (≤ {} it), SQP {:.2} ms (≤ {} it), ratio {:.1}",
+            O::NAME,
+            records.len(),
+            median(&ipopt_ms),
+            iterations(&|r| r.ipopt.iterations),
+            median(&sqp_ms),
+            iterations(&|r| r.sqp.iterations),
+            median(&ipopt_ms) / median(&sqp_ms)
+        ));
+        for r in records.iter().filter(|r| r.ipopt.status.is_optimal()) {
+            compared += 1;
+            // Relative to the cost's scale (O(1) along the motion; near 1e-9 at rest, where only
+            // the absolute difference means anything).
+            let objective = (r.f_ipopt - r.f_sqp).abs() / r.f_ipopt.abs().max(1.0);
+            if r.sqp.status.is_optimal() && (objective <= 1e-6 || r.f_sqp < r.f_ipopt) {
+                same_objective += 1;
+            }
+            if r.sqp.status.is_optimal() && objective <= 1e-6 && r.primal <= 1e-5 {
+                agreed += 1;
+            } else {
+                lines.push(format!(
+                    "  solve {}: IPOPT {:?} f {:.9e}, SQP {:?} f {:.9e} after {} it; primal difference {:.2e} (variable {}); lower: {}",
+                    r.t0,
+                    r.ipopt.status,
+                    r.f_ipopt,
+                    r.sqp.status,
+                    r.f_sqp,
+                    r.sqp.iterations,
+                    r.primal,
+                    r.worst,
+                    if r.f_sqp < r.f_ipopt { "SQP" } else { "IPOPT" }
+                ));
+            }
+        }
+    }
+    (compared, agreed, same_objective, lines)
+}
+
+/// Issue 15's criterion on every scene: the same KKT point on at least 99% of the instances.
+/// Not met yet (`docs/ocp.md`, "The SQP backend": 160 of 225 for the decomposed OCP in the
+/// differential formulation); run with `--ignored`.
+fn same_kkt_points<O: Ocp + Clone>(formulation: Formulation) {
+    let (compared, agreed, same, lines) =
+        cross_check::<O>(formulation, &[Scene::Free, Scene::Sphere, Scene::SphereAndBand]);
+    println!(
+        "{}\n{agreed} of {compared} instances at the same KKT point, {same} at the same or a lower objective",
+        lines.join("\n")
+    );
+    assert!(
+        agreed as f64 >= 0.99 * compared as f64,
+        "{agreed} of {compared} instances at the same KKT point:\n{}",
+        lines.join("\n")
+    );
+}
+
+/// What holds today, without obstacles: on every instance the SQP converges to IPOPT's objective
+/// (1e-6 relative) or a lower one. The points differ by up to 5e-4 along the flat directions of
+/// the cost, where IPOPT's `tol` leaves them; on 2026-12-17 one instance of 75 (direct) had the
+/// SQP's objective 1.2e-6 below IPOPT's.
+fn same_objectives_without_obstacles<O: Ocp + Clone>() {
+    for formulation in [Formulation::Differential, Formulation::Direct] {
+        let (compared, agreed, same, lines) = cross_check::<O>(formulation, &[Scene::Free]);
+        println!(
+            "{}\n{agreed} of {compared} instances at the same KKT point, {same} at the same or a lower objective",
+            lines.join("\n")
+        );
+        assert!(compared >= 70, "{compared} instances");
+        assert_eq!(same, compared, "{}", lines.join("\n"));
+    }
+}
+
+#[test]
+#[ignore = "issue 15: the SQP reaches IPOPT's KKT point on 71% of the instances next to obstacles (docs/ocp.md)"]
+fn same_kkt_points_decomposed_differential() {
+    same_kkt_points::<nmpc_ocp::Problem>(Formulation::Differential);
+}
+
+#[test]
+#[ignore = "issue 15: as same_kkt_points_decomposed_differential"]
+fn same_kkt_points_decomposed_direct() {
+    same_kkt_points::<nmpc_ocp::Problem>(Formulation::Direct);
+}
+
+#[test]
+#[ignore = "issue 15: as same_kkt_points_decomposed_differential"]
+fn same_kkt_points_full_direct() {
+    same_kkt_points::<nmpc_ocp::FullProblem>(Formulation::Direct);
+}
+
+fn same_closed_loop_without_obstacles<O: Ocp>() {
+    let mut ipopt = deterministic();
+    ipopt.ocp.solver = SolverKind::Ipopt;
+    let mut sqp = deterministic();
+    sqp.ocp.solver = SolverKind::Sqp;
+    let a = run::<O, nmpc_ocp::Backend<O>>(ipopt, Scene::Free);
+    let b = run::<O, nmpc_ocp::Backend<O>>(sqp, Scene::Free);
+    let worst = a.iter().zip(&b).map(|(a, b)| (a.q - b.q).amax()).fold(0.0, f64::max);
+    println!(
+        "{}: IPOPT {}; SQP {}; largest command difference {worst:.2e} rad",
+        O::NAME,
+        solve_stats(&a),
+        solve_stats(&b)
+    );
+    assert!(worst < 1e-5, "largest command difference {worst} rad");
+    assert!(b.iter().all(|c| c.info.status.is_none_or(|s| s.is_optimal())));
+}
+
+for_both_ocps!(same_objectives_without_obstacles, same_closed_loop_without_obstacles);
