@@ -68,8 +68,12 @@ fn background_and_deterministic_differ_only_where_they_say() {
     let mut want = defaults();
     if let Some(Value::Table(o)) = want.get_mut("ocp") {
         o.insert("solver".into(), Value::String("sqp".into()));
+        if let Some(Value::Table(sqp)) = o.get_mut("sqp") {
+            sqp.insert("mode".into(), Value::String("rti".into()));
+        }
     }
     let (table, config) = file("realtime.toml");
     assert_same("realtime.toml", &table, &want);
     assert_eq!(config.controller.ocp.solver, nmpc_ocp::SolverKind::Sqp);
+    assert_eq!(config.controller.ocp.sqp.mode, nmpc_ocp::SqpMode::Rti);
 }

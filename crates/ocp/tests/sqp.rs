@@ -18,7 +18,7 @@ mod common;
 use common::*;
 use nalgebra::Vector3;
 use nmpc_ocp::ipopt::{Point, SolveReport, Solver};
-use nmpc_ocp::{ControllerSettings, Formulation, Nmpc, OcpSettings, OcpSolver, SolverKind, SqpSolver};
+use nmpc_ocp::{ControllerSettings, Formulation, Nmpc, OcpSettings, OcpSolver, SolverKind, SqpMode, SqpSolver};
 use std::cell::RefCell;
 use std::time::Instant;
 
@@ -274,4 +274,43 @@ fn same_closed_loop_without_obstacles<O: Ocp>() {
     assert!(b.iter().all(|c| c.info.status.is_none_or(|s| s.is_optimal())));
 }
 
-for_both_ocps!(same_objectives_without_obstacles, same_closed_loop_without_obstacles);
+
+
+/// `mode = "rti"` (one QP per solve, the full step) tracks the paper's motion without obstacles
+/// like `converged`: the largest and the RMS position error during the motion within 10% of
+/// `converged`'s (issue 15's target), and every solve adopted.
+fn rti_tracks_like_converged<O: Ocp>() {
+    let runs = [SqpMode::Converged, SqpMode::Rti].map(|mode| {
+        let mut s = deterministic();
+        s.ocp.solver = SolverKind::Sqp;
+        s.ocp.sqp.mode = mode;
+        let cycles = run::<O, nmpc_ocp::Backend<O>>(s, Scene::Free);
+        let errors: Vec<f64> = cycles
+            .iter()
+            .filter(|c| c.t >= T0 && c.t <= T0 + DURATION + 0.5)
+            .map(|c| c.info.position_error)
+            .collect();
+        let max = errors.iter().copied().fold(0.0, f64::max);
+        let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+        let failed = cycles.iter().filter(|c| c.info.status.is_some_and(|s| !s.is_optimal())).count();
+        (max, rms, failed, solve_stats(&cycles))
+    });
+    let [(max_c, rms_c, _, stats_c), (max_r, rms_r, failed_r, stats_r)] = runs;
+    println!(
+        "{}: converged max {:.3} mm RMS {:.3} mm ({stats_c}); rti max {:.3} mm RMS {:.3} mm ({stats_r})",
+        O::NAME,
+        max_c * 1e3,
+        rms_c * 1e3,
+        max_r * 1e3,
+        rms_r * 1e3
+    );
+    assert_eq!(failed_r, 0, "failed RTI solves");
+    assert!(max_r <= 1.1 * max_c + 1e-6, "RTI max error {max_r} m against {max_c} m");
+    assert!(rms_r <= 1.1 * rms_c + 1e-6, "RTI RMS error {rms_r} m against {rms_c} m");
+}
+
+for_both_ocps!(
+    same_objectives_without_obstacles,
+    same_closed_loop_without_obstacles,
+    rti_tracks_like_converged
+);
