@@ -274,8 +274,6 @@ fn same_closed_loop_without_obstacles<O: Ocp>() {
     assert!(b.iter().all(|c| c.info.status.is_none_or(|s| s.is_optimal())));
 }
 
-
-
 /// `mode = "rti"` (one QP per solve, the full step) tracks the paper's motion without obstacles
 /// like `converged`: the largest and the RMS position error during the motion within 10% of
 /// `converged`'s (issue 15's target), and every solve adopted.
@@ -292,7 +290,10 @@ fn rti_tracks_like_converged<O: Ocp>() {
             .collect();
         let max = errors.iter().copied().fold(0.0, f64::max);
         let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
-        let failed = cycles.iter().filter(|c| c.info.status.is_some_and(|s| !s.is_optimal())).count();
+        let failed = cycles
+            .iter()
+            .filter(|c| c.info.status.is_some_and(|s| !s.is_optimal()))
+            .count();
         (max, rms, failed, solve_stats(&cycles))
     });
     let [(max_c, rms_c, _, stats_c), (max_r, rms_r, failed_r, stats_r)] = runs;
