@@ -10,21 +10,17 @@ mod common;
 use common::*;
 use nmpc_ocp::ipopt::{Nlp, OptionValue, Point, Sizes, SolveReport, Solver};
 use nmpc_ocp::{Backend, Nmpc, OcpSettings, OcpSolver, Problem, SolverKind};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-/// Solve intervals: (thread, start, end).
-static INTERVALS: Mutex<Vec<(usize, Instant, Instant)>> = Mutex::new(Vec::new());
+/// Solves made by the controllers of this test.
+static SOLVES: AtomicUsize = AtomicUsize::new(0);
 
-std::thread_local! {
-    static THREAD: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
-}
+/// The configured backend, with every solve counted.
+struct Counted(Backend<Problem>);
 
-/// The configured backend, with every solve's interval recorded.
-struct Timed(Backend<Problem>);
-
-impl OcpSolver<Problem> for Timed {
+impl OcpSolver<Problem> for Counted {
     fn build(ocp: Problem, settings: &OcpSettings) -> nmpc_ocp::Result<Self> {
         Ok(Self(OcpSolver::build(ocp, settings)?))
     }
@@ -41,13 +37,8 @@ impl OcpSolver<Problem> for Timed {
         self.0.ocp_and_point_mut()
     }
     fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
-        let start = Instant::now();
-        let report = self.0.solve(warm, deadline);
-        INTERVALS
-            .lock()
-            .unwrap()
-            .push((THREAD.with(|t| t.get()), start, Instant::now()));
-        report
+        SOLVES.fetch_add(1, Ordering::Relaxed);
+        self.0.solve(warm, deadline)
     }
 }
 
@@ -93,23 +84,24 @@ impl Nlp for Blocking {
     }
 }
 
-/// Runs the paper's motion for 2 s with `solver` on a new thread; true if it ended within 60 s.
-fn closed_loop_ends(solver: SolverKind) -> bool {
+/// Runs `steps` cycles of the paper's motion with `solver` on a new thread; true if they ended
+/// within `limit` (else the thread is left to finish later).
+fn closed_loop_ends(solver: SolverKind, steps: usize, limit: Duration) -> bool {
     let (done, finished) = mpsc::channel();
     std::thread::spawn(move || {
         let mut s = deterministic();
         s.ocp.solver = solver;
         let robot = nmpc_kinematics::Robot::staubli_tx2_90();
         let q0 = start_q(&robot, -0.405);
-        let mut c = Nmpc::<Problem, Timed>::new(robot, s, &q0).unwrap();
+        let mut c = Nmpc::<Problem, Counted>::new(robot, s, &q0).unwrap();
         c.set_goal(&goal_pose(-0.405), T0, Some(DURATION)).unwrap();
         let mut q = q0;
-        for i in 0..500 {
+        for i in 0..steps {
             q = c.step(i as f64 * 0.004, &q).unwrap().0;
         }
         done.send(()).ok();
     });
-    finished.recv_timeout(Duration::from_secs(60)).is_ok()
+    finished.recv_timeout(limit).is_ok()
 }
 
 #[test]
@@ -127,15 +119,12 @@ fn sqp_controllers_solve_while_another_thread_holds_ipopts_lock() {
     });
     inside.recv().unwrap();
     // Meanwhile: two SQP controllers on two more threads, each through 2 s of the paper's motion.
-    INTERVALS.lock().unwrap().clear();
-    let sqp = [
-        std::thread::spawn(|| closed_loop_ends(SolverKind::Sqp)),
-        std::thread::spawn(|| closed_loop_ends(SolverKind::Sqp)),
-    ]
-    .map(|t| t.join().unwrap());
-    let sqp_solves = INTERVALS.lock().unwrap().len();
+    let sqp = [(); 2]
+        .map(|()| std::thread::spawn(|| closed_loop_ends(SolverKind::Sqp, 500, Duration::from_secs(60))))
+        .map(|t| t.join().unwrap());
+    let sqp_solves = SOLVES.load(Ordering::Relaxed);
     // The control: an IPOPT controller cannot solve while the lock is held.
-    let ipopt = closed_loop_ends_within(SolverKind::Ipopt, Duration::from_secs(3));
+    let ipopt = closed_loop_ends(SolverKind::Ipopt, 20, Duration::from_secs(3));
     release.send(()).unwrap();
     assert!(blocked.join().unwrap().is_optimal());
     println!(
@@ -147,23 +136,4 @@ fn sqp_controllers_solve_while_another_thread_holds_ipopts_lock() {
         !ipopt,
         "the IPOPT controller solved while its lock was held: the control is void"
     );
-}
-
-/// As [`closed_loop_ends`], waiting at most `limit` (the thread is left to finish later).
-fn closed_loop_ends_within(solver: SolverKind, limit: Duration) -> bool {
-    let (done, finished) = mpsc::channel();
-    std::thread::spawn(move || {
-        let mut s = deterministic();
-        s.ocp.solver = solver;
-        let robot = nmpc_kinematics::Robot::staubli_tx2_90();
-        let q0 = start_q(&robot, -0.405);
-        let mut c = Nmpc::<Problem, Timed>::new(robot, s, &q0).unwrap();
-        c.set_goal(&goal_pose(-0.405), T0, Some(DURATION)).unwrap();
-        let mut q = q0;
-        for i in 0..20 {
-            q = c.step(i as f64 * 0.004, &q).unwrap().0;
-        }
-        done.send(()).ok();
-    });
-    finished.recv_timeout(limit).is_ok()
 }
