@@ -46,16 +46,32 @@ def quantile(s, p):
     return s[i]
 
 
+MIN_P99 = 300  # fewest samples a p99 is quoted from (benches/lib.rs, MIN_P99_SAMPLES)
+
+
 def st(seconds):
+    """Statistics in ms; the p99 is NaN (shown "–") below MIN_P99 samples, where it is the maximum."""
     ms = [x * 1e3 for x in seconds]
     n = max(len(ms), 1)
     mean = sum(ms) / n
     sd = math.sqrt(sum((x - mean) ** 2 for x in ms) / n)
-    return dict(mean=mean, sd=sd, median=quantile(ms, 0.5), p99=quantile(ms, 0.99), max=max(ms, default=math.nan), n=len(ms))
+    p99 = quantile(ms, 0.99) if len(ms) >= MIN_P99 else math.nan
+    return dict(mean=mean, sd=sd, median=quantile(ms, 0.5), p99=p99, max=max(ms, default=math.nan), n=len(ms))
+
+
+IPOPT, SQP, RTI = "IPOPT", "SQP", "SQP (RTI)"
+
+
+def solver_of(row):
+    return row.get("solver", IPOPT)
 
 
 def f2(x):
     return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.2f}"
+
+
+def f3(x):
+    return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3f}"
 
 
 def f1(x):
@@ -80,12 +96,13 @@ def load(path, default=None):
 
 
 def table3_section(t3, peer_rows):
-    runs = {(r["case"], r["k"], r["controller"]): r for r in t3}
+    runs = {(r["case"], r["k"], r["controller"]): r for r in t3 if solver_of(r) == IPOPT}
     peer = {(r["mode"], r["case"], r["formulation"], r["k"]): r for r in peer_rows}
     out = [
-        "Median / p99 per OCP solve in ms (closed loop, every adopted solve one sample); the paper's",
-        "column is its mean. CasADi: the peer on the same instances as ours (the shadow solves of",
-        "`peer_instances`, see below); its ratio is CasADi / ours on those identical instances.",
+        "IPOPT, median / p99 per OCP solve in ms (closed loops with the deadline off; every solve one",
+        "sample at its wall time, failed ones included; sample counts in the table of all runs below);",
+        "the paper's column is its mean. CasADi: the peer on the same instances as ours (the shadow",
+        "solves of `peer_instances`, see below); its ratio is CasADi / ours on those identical instances.",
         "",
         "| case | k | paper: decomposed / full (mean) | decomposed (differential) | decomposed (direct) | "
         "full (paper) | full (direct) | full (paper) / decomposed, median / p99 | full (direct) / decomposed | "
@@ -144,25 +161,104 @@ def table3_section(t3, peer_rows):
 
 def table3_full(t3):
     out = [
-        "| case | k | controller | solves (failed) | mean ± σ [ms] | median [ms] | p99 [ms] | max [ms] | "
-        "iterations median / max | ms per iteration (median) | median / decomposed (differential) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| case | k | controller | solver | solves (failed) | mean ± σ [ms] | median [ms] | p99 [ms] | max [ms] | "
+        "iterations median / max | ms per iteration (median) | median / decomposed (differential), IPOPT |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     base = {}
     for r in t3:
         s = st(r["seconds"])
-        if r["controller"] == DEC:
+        if r["controller"] == DEC and solver_of(r) == IPOPT:
             base[(r["case"], r["k"])] = s["median"]
         it = sorted(r["iterations"])
         it_med = it[len(it) // 2] if it else 0
         per = [sec * 1e3 / i for sec, i in zip(r["seconds"], r["iterations"]) if i > 0]
         b = base.get((r["case"], r["k"]))
         out.append(
-            f"| {r['case']} | {r['k']} | {r['controller']} | {s['n']} ({r['failed']}) | {f2(s['mean'])} ± {f2(s['sd'])} | "
-            f"{f2(s['median'])} | {f2(s['p99'])} | {f2(s['max'])} | {it_med} / {max(it, default=0)} | "
-            f"{f2(quantile(per, 0.5))} | {f1(s['median'] / b) if b else '–'} |"
+            f"| {r['case']} | {r['k']} | {r['controller']} | {solver_of(r)} | {s['n']} ({r['failed']}) | "
+            f"{f2(s['mean'])} ± {f2(s['sd'])} | {f3(s['median'])} | {f3(s['p99'])} | {f3(s['max'])} | "
+            f"{it_med} / {max(it, default=0)} | {f3(quantile(per, 0.5))} | {f2(s['median'] / b) if b else '–'} |"
         )
     return "\n".join(out)
+
+
+def sqp_section(t3):
+    """The SQP backend against IPOPT (issue 15): per case and k, the four controllers, the three
+    solvers' medians and p99s, the speed-ups, and the targets."""
+    rows = {(r["case"], r["k"], r["controller"], solver_of(r)): st(r["seconds"]) for r in t3}
+    fails = {(r["case"], r["k"], r["controller"], solver_of(r)): (r["failed"], len(r["seconds"])) for r in t3}
+    if not any(k[3] == SQP for k in rows):
+        return "The SQP rows did not run.", ""
+    out = [
+        "Median / p99 per OCP solve in ms (closed loops with the deadline off, every solve one sample at its",
+        "wall time, failed ones included), and IPOPT's median over the SQP's median on the same closed loops",
+        "(not identical instances: each backend follows its own solutions):",
+        "",
+        "| case | k | controller | IPOPT | SQP | SQP (RTI) | IPOPT / SQP (median) | IPOPT / RTI (median) | failed: IPOPT, SQP, RTI |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def mp(x):
+        return "–" if x is None else f"{f3(x['median'])} / {f3(x['p99'])}"
+
+    speed = []
+    for case in CASES:
+        for k in (10, 20):
+            for c in (DEC, DEC_DIRECT, FULL_PAPER, FULL_DIRECT):
+                i, q, r = (rows.get((case, k, c, sv)) for sv in (IPOPT, SQP, RTI))
+                if i is None and q is None:
+                    continue
+                sq = i["median"] / q["median"] if i and q else None
+                sr = i["median"] / r["median"] if i and r else None
+                if sq:
+                    speed.append((case, k, c, sq))
+                fl = ", ".join(
+                    f"{fails[(case, k, c, sv)][0]}" if (case, k, c, sv) in fails else "–" for sv in (IPOPT, SQP, RTI))
+                out.append(
+                    f"| {case} | {k} | {c} | {mp(i)} | {mp(q)} | {mp(r)} | {f1(sq) if sq else '–'}× | "
+                    f"{f1(sr) if sr else '–'}× | {fl} |")
+
+    # The targets of issue 15.
+    def get(case, k, c, sv):
+        return rows.get((case, k, c, sv))
+
+    t = ["| target (issue 15) | measured in this run | status |", "|---|---|---|"]
+    dec10 = [(case, get(case, 10, DEC, SQP)) for case in CASES if get(case, 10, DEC, SQP)]
+    if dec10:
+        med = max(x["median"] for _, x in dec10)
+        p99s = [x["p99"] for _, x in dec10]
+        p99 = max(p99s)
+        cells = ", ".join(f"{case} {f3(x['median'])} / {f3(x['p99'])}" for case, x in dec10)
+        t.append(f"| decomposed (differential), SQP, k = 10: median ≤ 0.5 ms and p99 ≤ 2 ms, every case | "
+                 f"median / p99 [ms]: {cells} | {met(med <= 0.5 and not math.isnan(p99) and p99 <= 2.0)} |")
+    dec20 = [(case, get(case, 20, DEC, SQP)) for case in CASES if get(case, 20, DEC, SQP)]
+    if dec20:
+        p99 = max(x["p99"] for _, x in dec20)
+        cells = ", ".join(f"{case} {f3(x['p99'])}" for case, x in dec20)
+        t.append(f"| decomposed (differential), SQP, k = 20: p99 ≤ 3 ms | p99 [ms]: {cells} | "
+                 f"{met(not math.isnan(p99) and p99 <= 3.0)} |")
+    rti = [(case, k, get(case, k, DEC, RTI)) for case in CASES for k in (10, 20) if get(case, k, DEC, RTI)]
+    if rti:
+        p99 = max(x["p99"] for _, _, x in rti)
+        cells = ", ".join(f"{case} k={k} {f3(x['p99'])}" for case, k, x in rti)
+        t.append(f"| decomposed (differential), RTI: p99 ≤ 0.3 ms per control horizon | p99 [ms]: {cells} | "
+                 f"{met(not math.isnan(p99) and p99 <= 0.3)} |")
+    if speed:
+        lo = min(speed, key=lambda x: x[3])
+        t.append(f"| SQP ≥ 10× faster than IPOPT by median, every case | IPOPT / SQP {min(x[3] for x in speed):.1f}×–"
+                 f"{max(x[3] for x in speed):.1f}× over {len(speed)} rows (lowest: {lo[2]}, {lo[0]}, k = {lo[1]}) | "
+                 f"{met(all(x[3] >= 10 for x in speed))} |")
+    fp = []
+    for case in CASES:
+        for k in (10, 20):
+            a, b = get(case, k, FULL_PAPER, SQP), get(case, k, DEC, SQP)
+            if a and b:
+                fp.append((case, k, a["median"] / b["median"]))
+    if fp:
+        lo = min(fp, key=lambda x: x[2])
+        t.append(f"| full (paper) / decomposed ≥ 5 with the SQP for both (median) | {min(x[2] for x in fp):.1f}–"
+                 f"{max(x[2] for x in fp):.1f} (lowest: {lo[0]}, k = {lo[1]}) | {met(all(x[2] >= 5 for x in fp))} |")
+    return "\n".join(out), "\n".join(t)
 
 
 def targets_section(ratios):
@@ -241,7 +337,8 @@ def scaling_section(rows, img):
         out += [f"| controller | {label} | solves | median [ms] | p99 [ms] | iterations median |", "|---|---|---|---|---|---|"]
         for r in rows:
             if r["axis"] == axis:
-                out.append(f"| {r['controller']} | {r['value']} | {r['solves']} | {f2(r['median_ms'])} | {f2(r['p99_ms'])} | {r['iterations_median']} |")
+                p99 = f2(r["p99_ms"]) if r["solves"] >= MIN_P99 else "– (< 300 samples)"
+                out.append(f"| {r['controller']} | {r['value']} | {r['solves']} | {f2(r['median_ms'])} | {p99} | {r['iterations_median']} |")
         out.append("")
     return "\n".join(out)
 
@@ -381,6 +478,7 @@ def main():
     peer_table_path = os.path.join(os.path.dirname(a.peer), "table.md")
     peer_table = open(peer_table_path).read().strip() if os.path.exists(peer_table_path) else ""
     t3_side, ratios = table3_section(t3, peer["rows"] if peer else [])
+    sqp_table, sqp_targets = sqp_section(t3)
     img = a.img
     if os.path.isabs(img):
         img = os.path.relpath(img, os.path.dirname(os.path.abspath(a.out)))
@@ -401,6 +499,8 @@ def main():
         "targets": targets_section(ratios),
         "table3": t3_side,
         "table3_full": table3_full(t3),
+        "sqp": sqp_table,
+        "sqp_targets": sqp_targets,
         "peer_summary": peer_summary(peer),
         "peer_table": peer_table,
         "scaling": scaling_section(load(os.path.join(d, "scaling.json"), []), img),

@@ -31,7 +31,8 @@ use nalgebra::Vector6;
 use nmpc_kinematics::Robot;
 use nmpc_ocp::ipopt::Nlp;
 use nmpc_ocp::{
-    Controller, ControllerMode, ControllerSettings, DynController, Formulation, HorizonOcp, Nmpc, OcpSettings, flags,
+    Controller, ControllerMode, ControllerSettings, DynController, Formulation, HorizonOcp, Nmpc, OcpSettings,
+    SolverKind, SqpMode, flags,
 };
 
 /// The three cases of the paper's Table 3, on the paper's motion.
@@ -67,24 +68,29 @@ impl Case {
     }
 }
 
-/// Solve-time samples of one closed-loop run.
-#[derive(Debug, Clone)]
+/// Solve-time samples of closed-loop runs: every solve is a sample at its wall time, the ones
+/// that were not adopted (failed, infeasible, cut off) included and marked.
+#[derive(Debug, Clone, Default)]
 pub struct SolveTimes {
     seconds: Vec<f64>,
     iterations: Vec<u32>,
-    failed: usize,
+    failed: Vec<bool>,
 }
 
 impl SolveTimes {
-    /// The solve times, s, in the order of the run.
+    /// The solve times, s, in the order of the runs.
     pub fn seconds(&self) -> &[f64] {
         &self.seconds
     }
-    /// The iteration counts, in the order of the run.
+    /// The iteration counts, in the order of the runs.
     pub fn iterations(&self) -> &[u32] {
         &self.iterations
     }
-    /// Number of solves.
+    /// Per sample: the solve was not adopted (failed, infeasible or cut off).
+    pub fn failed_mask(&self) -> &[bool] {
+        &self.failed
+    }
+    /// Number of solves (samples), the failed ones included.
     pub fn count(&self) -> usize {
         self.seconds.len()
     }
@@ -104,21 +110,34 @@ impl SolveTimes {
         let i = ((p * s.len() as f64).ceil() as usize).clamp(1, s.len().max(1)) - 1;
         s.get(i).copied().unwrap_or(f64::NAN)
     }
+    /// The p99, s, or `None` below [`MIN_P99_SAMPLES`] samples (it would be the maximum).
+    pub fn p99(&self) -> Option<f64> {
+        (self.count() >= MIN_P99_SAMPLES).then(|| self.quantile(0.99))
+    }
     /// Median iteration count.
     pub fn iterations_median(&self) -> u32 {
         let mut i = self.iterations.clone();
         i.sort_unstable();
         i.get(i.len() / 2).copied().unwrap_or(0)
     }
-    /// Solves that were not adopted (failed, infeasible); not in the times.
+    /// Samples of solves that were not adopted (failed, infeasible, cut off).
     pub fn failed(&self) -> usize {
-        self.failed
+        self.failed.iter().filter(|f| **f).count()
     }
     /// Largest iteration count.
     pub fn iterations_max(&self) -> u32 {
         self.iterations.iter().copied().max().unwrap_or(0)
     }
+    /// Appends the samples of `other`.
+    pub fn extend(&mut self, other: &SolveTimes) {
+        self.seconds.extend_from_slice(&other.seconds);
+        self.iterations.extend_from_slice(&other.iterations);
+        self.failed.extend_from_slice(&other.failed);
+    }
 }
+
+/// Fewest samples a p99 is quoted from: below it, the p99 is the maximum or next to it.
+pub const MIN_P99_SAMPLES: usize = 300;
 
 /// A controller for `case` with the paper's settings except the formulation and `k`, sized for
 /// exactly the constraints of the case, at the start of the paper's motion with its goal set.
@@ -140,6 +159,48 @@ pub struct Setup {
     pub k: usize,
     /// Spheres added away from the path (each costs `k` rows per solve).
     pub extra_spheres: usize,
+    /// The OCP solver.
+    pub solver: Solver,
+    /// Start offset of the run: the motion starts `start` × [`START_STEP`] later, so that the
+    /// solves of run `start` fall at another phase of the reference (and are other instances).
+    pub start: usize,
+}
+
+/// The step between the start offsets of repeated runs, s: two robot cycles, so that five runs
+/// tile the 40 ms control horizon.
+pub const START_STEP: f64 = 0.008;
+
+/// The OCP solver of a benchmark row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Solver {
+    /// IPOPT (`solver = "ipopt"`, the default).
+    Ipopt,
+    /// The SQP backend iterated to convergence (`solver = "sqp"`, `mode = "converged"`).
+    Sqp,
+    /// The SQP backend's real-time iteration (`solver = "sqp"`, `mode = "rti"`).
+    SqpRti,
+}
+
+impl Solver {
+    /// All three, in the order of the tables.
+    pub const ALL: [Solver; 3] = [Solver::Ipopt, Solver::Sqp, Solver::SqpRti];
+
+    /// Short name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Solver::Ipopt => "IPOPT",
+            Solver::Sqp => "SQP",
+            Solver::SqpRti => "SQP (RTI)",
+        }
+    }
+
+    fn apply(self, ocp: &mut OcpSettings) {
+        (ocp.solver, ocp.sqp.mode) = match self {
+            Solver::Ipopt => (SolverKind::Ipopt, SqpMode::Converged),
+            Solver::Sqp => (SolverKind::Sqp, SqpMode::Converged),
+            Solver::SqpRti => (SolverKind::Sqp, SqpMode::Rti),
+        };
+    }
 }
 
 impl Setup {
@@ -151,7 +212,14 @@ impl Setup {
             formulation,
             k,
             extra_spheres: 0,
+            solver: Solver::Ipopt,
+            start: 0,
         }
+    }
+
+    /// The same set-up with `solver`.
+    pub fn with_solver(self, solver: Solver) -> Self {
+        Self { solver, ..self }
     }
 
     /// Short name: `decomposed`, `full (paper)` or `full (direct)`, with the formulation for the
@@ -195,6 +263,7 @@ fn settings_of(setup: &Setup) -> (Robot, ControllerSettings, Vector6<f64>) {
         formulation,
         k,
         extra_spheres,
+        solver,
         ..
     } = *setup;
     let robot = Robot::staubli_tx2_90();
@@ -203,14 +272,16 @@ fn settings_of(setup: &Setup) -> (Robot, ControllerSettings, Vector6<f64>) {
         Ok(s) => s.as_slice()[0].q,
         Err(e) => panic!("start pose reachable: {e}"),
     };
+    let mut ocp = OcpSettings {
+        formulation,
+        intervals: k,
+        max_spheres: usize::from(case != Case::NoObstacle) + extra_spheres,
+        height_band: case == Case::ObstacleAndBand,
+        ..OcpSettings::default()
+    };
+    solver.apply(&mut ocp);
     let settings = ControllerSettings {
-        ocp: OcpSettings {
-            formulation,
-            intervals: k,
-            max_spheres: usize::from(case != Case::NoObstacle) + extra_spheres,
-            height_band: case == Case::ObstacleAndBand,
-            ..OcpSettings::default()
-        },
+        ocp,
         solve_deadline: f64::INFINITY,
         ..ControllerSettings::default()
     };
@@ -220,17 +291,21 @@ fn settings_of(setup: &Setup) -> (Robot, ControllerSettings, Vector6<f64>) {
 /// Sets the goal, the obstacles and the band of `setup` on `c`, at rest at `q0`.
 fn prepare(c: &mut dyn DynController, setup: &Setup) {
     let Setup {
-        case, extra_spheres, ..
+        case,
+        extra_spheres,
+        start,
+        ..
     } = *setup;
     let z = case.tool_z();
     let robot = c.robot().clone();
-    if let Err(e) = c.set_goal(&tool_down_at(0.780, 0.390, z), 0.5, Some(1.5)) {
+    let offset = start as f64 * START_STEP;
+    if let Err(e) = c.set_goal(&tool_down_at(0.780, 0.390, z), 0.5 + offset, Some(1.5)) {
         panic!("goal: {e}");
     }
     let mut spheres = Vec::new();
     if case != Case::NoObstacle {
-        // Across the reference path at t = 1.25 s, 15 cm above it: a detour is needed.
-        let center = c.reference().wrist_point(&robot, 1.25) + nalgebra::Vector3::new(0.0, 0.0, 0.15);
+        // Across the reference path at 1.25 s into the run, 15 cm above it: a detour is needed.
+        let center = c.reference().wrist_point(&robot, 1.25 + offset) + nalgebra::Vector3::new(0.0, 0.0, 0.15);
         spheres.push((center, nalgebra::Vector3::zeros(), 0.05));
     }
     // Extra spheres on a ring 2.5 m from the base axis, 1 m above it: out of reach, inactive.
@@ -264,25 +339,43 @@ pub fn closed_loop_solve_times(case: Case, formulation: Formulation, k: usize) -
     closed_loop(&Setup::table3(case, ControllerMode::Decomposed, formulation, k))
 }
 
-/// Runs `setup` in closed loop (ideal robot, 2.5 s of the paper's motion) and collects every
-/// adopted solve's time and iterations.
+/// Number of runs per benchmark row, each with its own start offset (`setup.start` = 0, 1, …):
+/// 5, so that a row of the 2.5 s motion has ≥ 300 solves, or `BENCH_RUNS`
+/// (`BENCH_QUICK=1 bash ci/bench.sh` sets 1).
+pub fn runs() -> usize {
+    std::env::var("BENCH_RUNS")
+        .ok()
+        .and_then(|s| s.parse::<usize>().ok())
+        .filter(|n| *n > 0)
+        .unwrap_or(5)
+}
+
+/// [`runs`] closed loops of `setup` with the start offsets 0, 1, …, their samples in one record.
+pub fn closed_loops(setup: &Setup) -> SolveTimes {
+    let mut all = SolveTimes::default();
+    for start in 0..runs() {
+        all.extend(&closed_loop(&Setup { start, ..*setup }));
+    }
+    all
+}
+
+/// Runs `setup` in closed loop (ideal robot, 2.5 s of the paper's motion, no wall-clock
+/// deadline) and collects every solve's wall time and iterations: adopted or not (a failed or
+/// infeasible solve is a sample too, marked in [`SolveTimes::failed_mask`]).
 pub fn closed_loop(setup: &Setup) -> SolveTimes {
     let (mut c, mut q) = any_controller(setup);
     let cycle = c.settings().cycle;
-    let mut out = SolveTimes {
-        seconds: Vec::new(),
-        iterations: Vec::new(),
-        failed: 0,
-    };
+    let mut out = SolveTimes::default();
+    let not_adopted = flags::SOLVER_FAILED | flags::INFEASIBLE | flags::DEADLINE_HIT;
     for i in 0..(motion_seconds() / cycle).round() as usize {
         match c.step(i as f64 * cycle, &q) {
             Ok((cmd, info)) => {
                 q = cmd;
-                if info.solved {
+                let failed = info.flags & not_adopted != 0;
+                if info.solved || failed {
                     out.seconds.push(info.solve_seconds);
                     out.iterations.push(info.iterations);
-                } else if info.flags & (flags::SOLVER_FAILED | flags::INFEASIBLE | flags::DEADLINE_HIT) != 0 {
-                    out.failed += 1;
+                    out.failed.push(!info.solved);
                 }
             }
             Err(e) => panic!("step: {e}"),

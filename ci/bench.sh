@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Regenerates docs/benchmarks.md in one run (issue 7):
 #   1. kinematics and planner criterion benchmarks (target/criterion/**/estimates.json);
-#   2. Table 3: benches/benches/table3.rs, ours (decomposed, full (paper), full (direct)) over the
-#      three cases and k = 10, 20, samples to target/bench/table3.json;
+#   2. Table 3: benches/benches/table3.rs, ours (decomposed, full (paper), full (direct)) with
+#      IPOPT and the SQP backend (converged and RTI) over the three cases and k = 10, 20, five
+#      closed loops per row with shifted starts (every solve a sample, failed ones included),
+#      samples to target/bench/table3.json;
 #   3. the CasADi peers of the decomposed and the full OCPs: benches/peer/run.sh (exports our
 #      instances and solutions, solves them with CasADi, checks the optimum, times both),
 #      statistics to target/peer/peer.json;
@@ -13,7 +15,7 @@
 #   6. benches/bench_report.py writes docs/benchmarks.md from those files.
 #
 #   bash ci/bench.sh                 # the full run, about 30 min on the 2-core machine
-#   BENCH_QUICK=1 bash ci/bench.sh   # smoke run: 0.8 s motions, short criterion runs, two points
+#   BENCH_QUICK=1 bash ci/bench.sh   # smoke run: one 0.8 s motion per row, short criterion runs, two points
 #                                    # per scaling curve, 2,000 rt_step calls; writes
 #                                    # target/bench/benchmarks.md instead of docs/benchmarks.md
 set -euo pipefail
@@ -26,6 +28,7 @@ start=$(date +%s)
 quick=${BENCH_QUICK:-0}
 if [ "$quick" = 1 ]; then
     export BENCH_MOTION_SECONDS=${BENCH_MOTION_SECONDS:-0.8}
+    export BENCH_RUNS=${BENCH_RUNS:-1}
     export SCALING_QUICK=1
     export SCALING_IMG_DIR="$out/img"
     export PEER_REPEAT=${PEER_REPEAT:-1}

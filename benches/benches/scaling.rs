@@ -7,9 +7,11 @@
 //! `cargo bench -p nmpc-benches --bench scaling`
 //!
 //! The paper's full formulation is sampled at fewer points: one of its closed-loop runs takes
-//! minutes at large `k`.
+//! minutes at large `k`. The SQP backend's curves (`solver = "sqp"`, converged) are next to
+//! IPOPT's for the decomposed OCP and the full (direct) one. One closed loop per point (62
+//! solves, failed ones included): too few for a p99, which the report leaves out.
 
-use nmpc_benches::{Case, Setup, closed_loop};
+use nmpc_benches::{Case, Setup, Solver, closed_loop};
 use nmpc_ocp::{ControllerMode, Formulation};
 
 use nmpc_benches::Curve;
@@ -19,27 +21,70 @@ fn quick() -> bool {
     std::env::var("SCALING_QUICK").is_ok_and(|v| v == "1")
 }
 
-fn setups() -> [(ControllerMode, Formulation, &'static [usize], &'static [usize]); 3] {
+type Line = (ControllerMode, Formulation, Solver, &'static [usize], &'static [usize]);
+
+fn setups() -> [Line; 5] {
     const K_ALL: &[usize] = &[5, 10, 15, 20, 30, 40, 50];
     const S_ALL: &[usize] = &[0, 1, 2, 4, 8, 16, 32];
     const K_QUICK: &[usize] = &[5, 10];
     const S_QUICK: &[usize] = &[0, 8];
     if quick() {
         return [
-            (ControllerMode::Decomposed, Formulation::Differential, K_QUICK, S_QUICK),
-            (ControllerMode::Full, Formulation::Direct, K_QUICK, S_QUICK),
-            (ControllerMode::Full, Formulation::Differential, K_QUICK, S_QUICK),
+            (
+                ControllerMode::Decomposed,
+                Formulation::Differential,
+                Solver::Ipopt,
+                K_QUICK,
+                S_QUICK,
+            ),
+            (
+                ControllerMode::Full,
+                Formulation::Direct,
+                Solver::Ipopt,
+                K_QUICK,
+                S_QUICK,
+            ),
+            (
+                ControllerMode::Full,
+                Formulation::Differential,
+                Solver::Ipopt,
+                K_QUICK,
+                S_QUICK,
+            ),
+            (
+                ControllerMode::Decomposed,
+                Formulation::Differential,
+                Solver::Sqp,
+                K_QUICK,
+                S_QUICK,
+            ),
+            (ControllerMode::Full, Formulation::Direct, Solver::Sqp, K_QUICK, S_QUICK),
         ];
     }
     [
-        (ControllerMode::Decomposed, Formulation::Differential, K_ALL, S_ALL),
-        (ControllerMode::Full, Formulation::Direct, K_ALL, S_ALL),
+        (
+            ControllerMode::Decomposed,
+            Formulation::Differential,
+            Solver::Ipopt,
+            K_ALL,
+            S_ALL,
+        ),
+        (ControllerMode::Full, Formulation::Direct, Solver::Ipopt, K_ALL, S_ALL),
         (
             ControllerMode::Full,
             Formulation::Differential,
+            Solver::Ipopt,
             &[5, 10, 20],
             &[0, 8, 32],
         ),
+        (
+            ControllerMode::Decomposed,
+            Formulation::Differential,
+            Solver::Sqp,
+            K_ALL,
+            S_ALL,
+        ),
+        (ControllerMode::Full, Formulation::Direct, Solver::Sqp, K_ALL, S_ALL),
     ]
 }
 
@@ -47,20 +92,21 @@ fn measure(axis: &str, vary: impl Fn(&mut Setup, usize)) -> Vec<Curve> {
     println!("\n| controller | {axis} | solves | median [ms] | p99 [ms] | iterations median |");
     println!("|---|---|---|---|---|---|");
     let mut curves = Vec::new();
-    for (mode, formulation, ks, spheres) in setups() {
+    for (mode, formulation, solver, ks, spheres) in setups() {
         let values = if axis == "k" { ks } else { spheres };
         let mut points = Vec::new();
         let mut name = String::new();
         for &v in values {
-            let mut setup = Setup::table3(Case::NoObstacle, mode, formulation, 10);
+            let mut setup = Setup::table3(Case::NoObstacle, mode, formulation, 10).with_solver(solver);
             vary(&mut setup, v);
-            name = setup.name();
+            name = format!("{}, {}", setup.name(), solver.name());
             let s = closed_loop(&setup);
             println!(
-                "| {name} | {v} | {} | {:.2} | {:.2} | {} |",
+                "| {name} | {v} | {} | {:.2} | {} | {} |",
                 s.count(),
                 s.quantile(0.5) * 1e3,
-                s.quantile(0.99) * 1e3,
+                s.p99()
+                    .map_or("– (< 300 samples)".into(), |p| format!("{:.2}", p * 1e3)),
                 s.iterations_median()
             );
             points.push((v as f64, s.quantile(0.5) * 1e3));

@@ -295,9 +295,13 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         loop {
             let (scaled, dual, primal, compl) = self.optimality();
             if tracing() {
+                let [_, _, g_l, g_u] = &self.bounds;
+                let worst = (0..self.at.g.len())
+                    .map(|r| (r, (g_l[r] - self.at.g[r]).max(self.at.g[r] - g_u[r])))
+                    .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
                 eprintln!(
-                    "sqp it {iterations:3} f {:.6e} scaled {scaled:.2e} dual {dual:.2e} primal {primal:.2e} compl {compl:.2e} nu {:.2e}",
-                    self.at.f, self.nu
+                    "sqp it {iterations:3} f {:.6e} scaled {scaled:.2e} dual {dual:.2e} primal {primal:.2e} (row {}) compl {compl:.2e} nu {:.2e}",
+                    self.at.f, worst.0, self.nu
                 );
             }
             let converged = scaled.max(primal) <= self.tol
@@ -374,8 +378,20 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                     }
                 }
                 QpStatus::DeadlineHit => return Err(SolveStatus::DeadlineHit),
-                QpStatus::PrimalInfeasible => return Err(SolveStatus::Infeasible),
-                _ => return Err(SolveStatus::Failed),
+                status => {
+                    if tracing() {
+                        let info = parts.ws.info();
+                        eprintln!(
+                            "    qp {status:?} its {} exact {exact} delta {delta:.1e} res {:.1e} {:.1e} {:.1e} mu {:.1e}",
+                            info.iterations, info.res_stat, info.res_eq, info.res_ineq, info.mu
+                        );
+                    }
+                    return Err(if status == QpStatus::PrimalInfeasible {
+                        SolveStatus::Infeasible
+                    } else {
+                        SolveStatus::Failed
+                    });
+                }
             }
         }
         let Some(parts) = self.parts.as_mut() else {
