@@ -2,7 +2,8 @@
 # The C ABI as a C/C++ integrator uses it (called by ci/test.sh):
 #  1. the committed header is what the pinned cbindgen generates (fails on any difference);
 #  2. ci/install.sh into a temporary prefix; the examples build against it through pkg-config
-#     with -Wall -Wextra -Werror (gcc, g++), shared and static;
+#     with -Wall -Wextra -Werror (gcc, g++), shared and static; examples/cpp also builds with CMake
+#     through find_package(nmpc_decomp 0.1 CONFIG), shared and static, and runs;
 #  3. the C example (both modes; and the full 6-DOF controller in background mode) and the C++
 #     example run, then under AddressSanitizer + UBSan, with leak detection, and must report
 #     nothing;
@@ -58,6 +59,27 @@ echo "== build (gcc/g++ $WARN)"
   g++ -std=c++17 $WARN $SAN $CFLAGS_NMPC examples/cpp/paper_motion.cpp $LIBS_NMPC -o "$WORK/paper_motion_cpp_asan"
   gcc -std=c11 -O2 $WARN $CFLAGS_NMPC examples/c/rt_step.c $LIBS_NMPC -lm -o "$WORK/rt_step"
 }
+
+echo "== CMake: examples/cpp through find_package(nmpc_decomp 0.1 CONFIG), shared and static"
+for kind in shared static; do
+  static=OFF
+  if [ "$kind" = static ]; then static=ON; fi
+  if ! { cmake -S examples/cpp -B "$WORK/cmake-$kind" -DCMAKE_PREFIX_PATH="$WORK/prefix" \
+           -DNMPC_DECOMP_STATIC=$static -DCMAKE_BUILD_TYPE=Release &&
+         cmake --build "$WORK/cmake-$kind"; } > "$WORK/cmake-$kind.log" 2>&1; then
+    cat "$WORK/cmake-$kind.log"
+    echo "CMake build ($kind) failed" >&2
+    exit 1
+  fi
+done
+# The shared build loads the installed library; the static one does not need it at all.
+ldd "$WORK/cmake-shared/paper_motion_cpp" | grep -q "libnmpc_decomp.so.0 => $WORK/prefix/lib/"
+if ldd "$WORK/cmake-static/paper_motion_cpp" | grep -q libnmpc_decomp; then
+  echo "the static CMake build links libnmpc_decomp.so" >&2
+  exit 1
+fi
+"$WORK/cmake-shared/paper_motion_cpp" config/deterministic.toml
+"$WORK/cmake-static/paper_motion_cpp" config/deterministic.toml
 
 echo "== run"
 "$WORK/paper_motion" synchronous
