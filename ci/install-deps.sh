@@ -9,7 +9,9 @@ set -euo pipefail
 # pkg-config, libssl-dev: ipopt-sys's build-dependencies (curl/openssl, for a download fallback that
 #   is never used here) compile unconditionally.
 # libopenblas0-serial: replaces the reference BLAS under MUMPS (-20% per IPOPT iteration, measured).
-PACKAGES=(gcc g++ libc6-dev coinor-libipopt-dev cmake libclang-dev pkg-config libssl-dev libopenblas0-serial)
+# python3, python3-venv: the Python package's build and tests (crates/python/test.sh makes a venv).
+PACKAGES=(gcc g++ libc6-dev coinor-libipopt-dev cmake libclang-dev pkg-config libssl-dev libopenblas0-serial
+  python3 python3-venv)
 
 missing=()
 for p in "${PACKAGES[@]}"; do

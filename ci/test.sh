@@ -27,6 +27,9 @@ cargo test --workspace --locked --features nmpc-ffi/fault-injection
 echo "== C ABI: header, install, C/C++ examples under ASan+UBSan, real-time proof"
 bash ci/c-examples.sh
 
+echo "== Python package: pip install ./crates/python, pytest, examples/python"
+bash crates/python/test.sh
+
 # Both modes through libnmpc_decomp.so under random goals, obstacles, bad input, resets, jitter
 # and solver stalls (issue 17; docs/c-api.md reports a 10^6-cycle run). It fails on a crash, a
 # command outside a limit, an unexpected status or a heap call inside a background step(); the

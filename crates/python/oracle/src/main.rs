@@ -1,8 +1,9 @@
 //! `nmpc-sim-metrics SCENARIO.toml [--deterministic]`: runs one scenario in the Rust simulator
-//! (`nmpc_sim::Evaluation`, what `nmpc-eval` runs) and prints every metric as `key value`, one a
-//! line, floats in Rust's shortest round-trip form, so that the Python package's test
-//! (`crates/python/tests/test_simulate.rs`) compares `nmpc_decomp.simulate` with it bit for bit
-//! where the runs agree, and to 1e-9 where it asks.
+//! (`nmpc_sim::Evaluation`, what `nmpc-eval` runs) and prints its metrics as `key value`, one a
+//! line, floats in Rust's shortest round-trip form, for the Python package's test
+//! (`crates/python/tests/test_simulate.py`), which compares `nmpc_decomp.simulate` with them to
+//! 1e-9. Left out: the solve times and what is judged by them (deadline misses), which are wall
+//! time even in a deterministic run.
 //!
 //! Exit status: 0 after a run (whatever its verdict), 2 when the scenario cannot be read or run.
 
@@ -80,7 +81,6 @@ fn main() -> ExitCode {
     let s = &m.solves;
     println!("solves.count {}", s.count);
     println!("solves.failed {}", s.failed);
-    println!("solves.misses {}", s.misses);
     float("solves.iterations_mean", s.iterations_mean);
     println!("solves.iterations_max {}", s.iterations_max);
     println!("stopping_cycles {}", m.stopping_cycles);
