@@ -389,7 +389,7 @@ impl Controller {
                 let s = c.step(t, &q)?;
                 if s.measurement_ignored {
                     c.note(format_args!(
-                        "q_measured is not finite: ignored; the command advanced (Controller.command())"
+                        "q (the measurement) is not finite: ignored; the command advanced (Controller.command())"
                     ));
                     return Ok(NMPC_ERR_INVALID_INPUT);
                 }

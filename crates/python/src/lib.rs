@@ -4,11 +4,11 @@
 //! Like `nmpc-ffi`, this crate only translates: Python objects to the Rust API's types and back.
 //! It holds no control logic.
 //!
-//! * [`controller`]: `Controller`, over `nmpc_decomp::NmpcController` (both execution modes, both
+//! * `controller`: `Controller`, over `nmpc_decomp::NmpcController` (both execution modes, both
 //!   OCPs, the panic boundary and the poison flag of the C ABI), and `StepInfo`;
-//! * [`robot`]: `Robot` and `IkSolution`, over `nmpc_kinematics::Robot`;
-//! * [`simulate`]: `simulate()` and its `Result`, over `nmpc_sim::Evaluation`;
-//! * [`convert`]: arrays, configuration sources (TOML text, a path, a dict) and errors.
+//! * `robot`: `Robot` and `IkSolution`, over `nmpc_kinematics::Robot`;
+//! * `simulate`: `simulate()` and its `Result`, over `nmpc_sim::Evaluation`;
+//! * `convert`: arrays, configuration sources (TOML text, a path, a dict) and errors.
 //!
 //! Errors: `ValueError` for bad input (the C ABI's `NMPC_ERR_INVALID_INPUT`, `_CONFIG`,
 //! `_UNREACHABLE`, `_PLANNER`), `RuntimeError` for the rest (`NMPC_ERR_SOLVER`, `_INTERNAL`,
