@@ -72,9 +72,16 @@ for kind in shared static; do
     exit 1
   fi
 done
-# The shared build loads the installed library; the static one does not need it at all.
-ldd "$WORK/cmake-shared/paper_motion_cpp" | grep -q "libnmpc_decomp.so.0 => $WORK/prefix/lib/"
-if ldd "$WORK/cmake-static/paper_motion_cpp" | grep -q libnmpc_decomp; then
+# The shared build loads the installed library; the static one does not need it at all. (ldd's
+# output is read whole first: `ldd | grep -q` can fail under pipefail when grep exits early.)
+shared_deps=$(ldd "$WORK/cmake-shared/paper_motion_cpp")
+static_deps=$(ldd "$WORK/cmake-static/paper_motion_cpp")
+if ! grep -q "libnmpc_decomp.so.0 => $WORK/prefix/lib/" <<< "$shared_deps"; then
+  echo "the shared CMake build does not load the installed libnmpc_decomp.so.0:" >&2
+  echo "$shared_deps" >&2
+  exit 1
+fi
+if grep -q libnmpc_decomp <<< "$static_deps"; then
   echo "the static CMake build links libnmpc_decomp.so" >&2
   exit 1
 fi
