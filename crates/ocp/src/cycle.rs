@@ -299,8 +299,29 @@ impl Plan {
     /// The command state at `t` predicted by following this plan from `now`, or `None` outside
     /// the fine horizon. With [`Wrist::Orientation`] the wrist joints of `now` are kept, at rest
     /// (the OCP does not depend on them).
+    ///
+    /// Where the command stream has left the plan by more than [`LIMITED_REPORT`] (the envelope
+    /// could not follow it: [`flags::LIMITED`]), the predicted joints carry that offset, so that
+    /// the next solve starts where the arm will be rather than where the plan would have put it.
+    /// Without it, the solves of background mode never saw the offset (synchronous mode solves
+    /// from the command state itself), and it grew from plan to plan: measured in 4.4 (a) with
+    /// the SQP in background mode, 0.1 mrad to 5 mrad over three plans (`docs/ocp.md`).
     pub fn predict(&self, now: &CommandState, t: f64) -> Option<CommandState> {
-        let (q, v, a) = self.joints_at(t)?;
+        let (mut q, v, a) = self.joints_at(t)?;
+        if now.plan == self.id
+            && let Some((q_now, _, _)) = self.joints_at(now.t)
+        {
+            let joints = match self.wrist {
+                Wrist::Orientation => 3,
+                Wrist::Planned => 6,
+            };
+            let offset = now.q - q_now;
+            if (0..joints).any(|i| offset[i].abs() > LIMITED_REPORT) {
+                for i in 0..joints {
+                    q[i] += offset[i];
+                }
+            }
+        }
         let (q, v, a) = match self.wrist {
             Wrist::Orientation => {
                 let arm = |x: &Vector6<f64>, wrist: &Vector3<f64>| join(&split(x).0, wrist);

@@ -423,12 +423,8 @@ impl Problem {
     pub(crate) fn fill_bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
         let l = &self.layout;
         let d = &self.data;
-        let elbow = elbow_interval(
-            &self.robot,
-            self.settings.elbow_margin,
-            d.q0[2],
-            d.first_input.unwrap_or(d.u_prev[0])[2],
-        );
+        let (v, a) = stage_zero_rates(self.settings.dt, d.first_input.as_ref(), &d.u_prev);
+        let elbow = elbow_interval(&self.robot, self.settings.elbow_margin, d.q0[2], v[2], a[2]);
         let bounds = Bounds {
             q0: d.q0.as_slice(),
             first_input: d.first_input.as_ref().map(|u| u.as_slice()),
@@ -662,8 +658,9 @@ pub(crate) fn shift_point_on(
 }
 
 /// The interval joint 3 (the elbow) is kept in: `margin` inside the elbow branch it starts in at
-/// `q3`, widened to the braking distance at its current speed `v3` ([`Problem::fill_bounds`]).
-pub(crate) fn elbow_interval(robot: &Robot, margin: f64, q3: f64, v: f64) -> (f64, f64) {
+/// `q3`, widened to the braking distance from its current speed `v` and acceleration `a`
+/// ([`Problem::fill_bounds`]).
+pub(crate) fn elbow_interval(robot: &Robot, margin: f64, q3: f64, v: f64, a: f64) -> (f64, f64) {
     // The elbow stays in the branch it starts in (a margin away from the stretched or
     // folded arm, where J_trans is singular): a detour must not flip it, which would leave the
     // wrist joints a different, possibly unreachable, orientation to make up.
@@ -671,16 +668,45 @@ pub(crate) fn elbow_interval(robot: &Robot, margin: f64, q3: f64, v: f64) -> (f6
     // faster than that, the bound gives way to the braking distance (x 1.25), or the OCP
     // would be infeasible (measured after a detour: q3 at full speed 0.65 rad before it).
     let lim = robot.limits();
-    {
-        let (lo, hi) = robot.elbow_interval(q3);
-        let (a, j) = (lim.acceleration[2], lim.jerk[2]);
-        let braking = 1.25 * (v * v / (2.0 * a) + v.abs() * a / (2.0 * j));
-        let (reach_lo, reach_hi) = if v < 0.0 {
-            (q3 - braking, q3)
-        } else {
-            (q3, q3 + braking)
-        };
-        ((lo + margin).min(reach_lo), (hi - margin).max(reach_hi))
+    let (lo, hi) = robot.elbow_interval(q3);
+    let braking = 1.25 * braking_distance(v, a, lim.acceleration[2], lim.jerk[2]);
+    let moving_down = v < 0.0 || (v == 0.0 && a < 0.0);
+    let (reach_lo, reach_hi) = if moving_down {
+        (q3 - braking, q3)
+    } else {
+        (q3, q3 + braking)
+    };
+    ((lo + margin).min(reach_lo), (hi - margin).max(reach_hi))
+}
+
+/// An upper bound of the distance a joint at speed `v` and acceleration `a` travels before it
+/// rests, braking with at most `a_max` and `j_max` (rad, rad/s², rad/s³).
+///
+/// An acceleration along the motion is first brought to zero at the jerk limit, while the joint
+/// goes on and speeds up by `a² / 2j`; from there the jerk-limited stop takes
+/// `v² / 2a_max + v a_max / 2j_max` (exact for `v ≥ a_max² / j_max`, an upper bound below).
+/// Without the first part, a joint accelerating towards its bound was given too short a
+/// distance: the linearised OCP was infeasible (measured: the SQP's QP, `q_3` at 4.1 rad/s and
+/// 9.1 rad/s² towards the elbow bound 1.1 rad away, which takes 1.2 rad to stop).
+pub(crate) fn braking_distance(v: f64, a: f64, a_max: f64, j_max: f64) -> f64 {
+    let direction = if v < 0.0 || (v == 0.0 && a < 0.0) { -1.0 } else { 1.0 };
+    let (v, a) = (direction * v, (direction * a).max(0.0));
+    let t = a / j_max;
+    let v_peak = v + a * a / (2.0 * j_max);
+    let zeroing = v * t + a * t * t / 2.0;
+    zeroing + v_peak * v_peak / (2.0 * a_max) + v_peak * a_max / (2.0 * j_max)
+}
+
+/// Speed and acceleration of the joints at stage 0: the fixed first input and its difference to
+/// the input before it (or, with `u_0` free, the last input and the last difference).
+pub(crate) fn stage_zero_rates<const D: usize>(
+    dt: f64,
+    first_input: Option<&nalgebra::SVector<f64, D>>,
+    u_prev: &[nalgebra::SVector<f64, D>; 2],
+) -> (nalgebra::SVector<f64, D>, nalgebra::SVector<f64, D>) {
+    match first_input {
+        Some(u0) => (*u0, (u0 - u_prev[0]) / dt),
+        None => (u_prev[0], (u_prev[0] - u_prev[1]) / dt),
     }
 }
 
@@ -938,5 +964,71 @@ impl HorizonOcp for Problem {
 
     fn input_before(&self) -> Vector6<f64> {
         join(&self.data.u_prev[0], &Vector3::zeros())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The distance of a time-optimal jerk-limited stop from `(v, a)`, by integration in steps
+    /// of 1 µs: the jerk brings the acceleration to `-a_max` (along the motion), and turns to
+    /// `+j_max` as soon as ramping the acceleration back to zero from there would end at rest.
+    fn simulated_stop(v: f64, a: f64, a_max: f64, j_max: f64) -> f64 {
+        let s = if v < 0.0 || (v == 0.0 && a < 0.0) { -1.0 } else { 1.0 };
+        let (mut v, mut a, mut x) = (s * v, s * a, 0.0);
+        let h = 1e-6;
+        let mut releasing = false;
+        for _ in 0..100_000_000 {
+            // At rest: the release ended (the acceleration is back at zero), or the joint came
+            // to a halt while decelerating.
+            if (releasing && a >= 0.0) || (v <= 0.0 && a <= 0.0) {
+                break;
+            }
+            // Ramping `a < 0` to zero at `j_max` changes the speed by `a² / 2j`.
+            releasing |= a < 0.0 && v <= a * a / (2.0 * j_max);
+            let j = if releasing {
+                j_max
+            } else if a > -a_max {
+                -j_max
+            } else {
+                0.0
+            };
+            a = (a + j * h).clamp(-a_max, a_max.max(a));
+            v += a * h;
+            x += v * h;
+        }
+        x
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        /// The braking distance bounds the simulated stop, and does not overstate it by more
+        /// than the zeroing phase's slack (a factor 2 here).
+        #[test]
+        fn braking_distance_bounds_the_stop(v in -5.5f64..5.5, a in -13.7f64..13.7) {
+            let (a_max, j_max) = (13.744, 137.44);
+            let stop = simulated_stop(v, a, a_max, j_max);
+            let bound = braking_distance(v, a, a_max, j_max);
+            prop_assert!(bound >= stop - 1e-4, "bound {bound} < simulated {stop} at v {v}, a {a}");
+            prop_assert!(bound <= 2.0 * stop + 0.02, "bound {bound} against simulated {stop} at v {v}, a {a}");
+        }
+    }
+
+    /// The instance the SQP's QP found infeasible: `q_3` 1.147 rad at 4.12 rad/s and 9.09 rad/s²
+    /// towards the elbow bound at 0.05 rad. The interval now reaches as far as the joint needs.
+    #[test]
+    fn elbow_interval_reaches_the_stop_of_an_accelerating_joint() {
+        let robot = Robot::staubli_tx2_90();
+        let lim = robot.limits();
+        let (q3, v, a) = (1.1473, -4.1159, -9.0879);
+        let (lo, _) = elbow_interval(&robot, 0.05, q3, v, a);
+        let stop = simulated_stop(v, a, lim.acceleration[2], lim.jerk[2]);
+        assert!(q3 - stop > lo, "stops at {} below the bound {lo}", q3 - stop);
+        // Before, the speed alone gave 1.25 (v² / 2a + |v| a / 2j): short of the stop.
+        let old = 1.25 * (v * v / (2.0 * lim.acceleration[2]) + v.abs() * lim.acceleration[2] / (2.0 * lim.jerk[2]));
+        assert!(q3 - old > q3 - stop, "the old interval already reached the stop");
     }
 }

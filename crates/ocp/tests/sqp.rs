@@ -50,7 +50,7 @@ struct Twin<O: Ocp> {
 impl<O: Ocp + Clone> OcpSolver<O> for Twin<O> {
     fn build(ocp: O, settings: &OcpSettings) -> nmpc_ocp::Result<Self> {
         Ok(Self {
-            sqp: SqpSolver::new(ocp.clone(), settings),
+            sqp: SqpSolver::new(ocp.clone(), settings)?,
             ipopt: OcpSolver::build(ocp, settings)?,
             t0: 0.0,
         })
@@ -315,3 +315,21 @@ for_both_ocps!(
     same_closed_loop_without_obstacles,
     rti_tracks_like_converged
 );
+
+/// A QP setting the QP solver refuses is an error when the SQP is built, not a panic at the
+/// first solve (caught there as `CallbackPanicked` before).
+#[test]
+fn refused_qp_settings_fail_the_build() {
+    let mut s = deterministic().ocp;
+    // The OCP checks its own settings (a negative `qp_mu0` is refused there too): the SQP is
+    // given settings the OCP was not built with.
+    let ocp = nmpc_ocp::Problem::new(nmpc_kinematics::Robot::staubli_tx2_90(), s.clone()).unwrap();
+    s.sqp.qp_mu0 = -1.0;
+    match SqpSolver::new(ocp.clone(), &s) {
+        Err(nmpc_ocp::Error::InvalidSettings { field, .. }) => assert_eq!(field, "ocp.sqp.qp_mu0"),
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("a negative mu0 was accepted"),
+    }
+    s.sqp.qp_mu0 = 1e8;
+    assert!(SqpSolver::new(ocp, &s).is_ok());
+}

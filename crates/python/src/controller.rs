@@ -16,7 +16,6 @@ use nmpc_decomp::NmpcController;
 use nmpc_decomp::NmpcStatus::{self, NMPC_DEGRADED, NMPC_ERR_INVALID_INPUT, NMPC_NO_PLAN, NMPC_OK};
 use nmpc_decomp::status::setup_status;
 use nmpc_ocp::{Config, ExecutionMode, flags};
-use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySequence};
@@ -375,12 +374,7 @@ impl Controller {
     ///
     /// A non-finite measurement raises `ValueError`, but the cycle advances, as in the C ABI: the
     /// measurement is ignored, and `command()` gives this cycle's command.
-    fn step<'py>(
-        &self,
-        py: Python<'py>,
-        t: f64,
-        q: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, StepInfo)> {
+    fn step<'py>(&self, py: Python<'py>, t: f64, q: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, StepInfo)> {
         let q: Vector6<f64> = vector::<6>(q, "q")?;
         let (command, info) = raise(py.allow_threads(|| {
             let mut c = self.lock();
@@ -407,12 +401,12 @@ impl Controller {
                 "step wrote no command".into(),
             ))
         }))?;
-        Ok((array1(py, command.iter().copied()), info))
+        Ok((array1(py, command.iter().copied())?, info))
     }
 
     /// The last command (rad): after a step, the command for the next cycle; after a reset,
     /// the rest position.
-    fn command<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn command<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let q = raise({
             let mut c = self.lock();
             let mut q = Vector6::zeros();
@@ -422,7 +416,7 @@ impl Controller {
             });
             outcome(&c, status).map(|_| q)
         })?;
-        Ok(array1(py, q.iter().copied()))
+        array1(py, q.iter().copied())
     }
 
     /// Background mode: how far the plans reach beyond the last command, s (0 in synchronous
@@ -432,7 +426,7 @@ impl Controller {
     }
 
     /// Forward kinematics of the controller's robot: the 4x4 tool pose at `q`.
-    fn fk<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    fn fk<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         Robot::fk_of(&self.robot, py, q)
     }
 

@@ -6,8 +6,6 @@ use nalgebra::{Isometry3, Matrix4, SMatrix, SVector};
 use nmpc_decomp::NmpcStatus;
 use nmpc_decomp::status::kinematics_status;
 use nmpc_kinematics::pose_from_matrix;
-use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -31,16 +29,19 @@ pub fn status_error(status: NmpcStatus, message: impl Into<String>) -> PyErr {
     }
 }
 
-/// `value` as a float64 array of any shape (NumPy's conversion), or `ValueError` naming `what`.
-fn float_array<'py>(value: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let py = value.py();
-    let numpy = py.import("numpy")?;
-    let array = numpy
-        .call_method1("asarray", (value, "float64"))
-        .map_err(|e| PyValueError::new_err(format!("{what}: not an array of numbers ({e})")))?;
-    array
-        .downcast_into::<PyArrayDyn<f64>>()
-        .map_err(|e| PyValueError::new_err(format!("{what}: not an array of numbers ({e})")))
+/// `value` as float64 numbers (NumPy's own conversion, `numpy.asarray(value, "float64")`): its
+/// shape and its elements in row-major order; or `ValueError` naming `what`.
+fn floats(value: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<usize>, Vec<f64>)> {
+    let numpy = value.py().import("numpy")?;
+    let not_numbers = |e: PyErr| PyValueError::new_err(format!("{what}: not an array of numbers ({e})"));
+    let array = numpy.call_method1("asarray", (value, "float64")).map_err(not_numbers)?;
+    let shape: Vec<usize> = array.getattr("shape")?.extract()?;
+    let values: Vec<f64> = array
+        .call_method0("ravel")?
+        .call_method0("tolist")?
+        .extract()
+        .map_err(not_numbers)?;
+    Ok((shape, values))
 }
 
 /// `value` as a vector of `N` numbers (any sequence or array of that many).
@@ -49,16 +50,13 @@ fn float_array<'py>(value: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py
 /// `ValueError` naming `what` for another length or a value that is not a number. NaN and inf
 /// pass: the library's checks refuse them with its own message.
 pub fn vector<const N: usize>(value: &Bound<'_, PyAny>, what: &str) -> PyResult<SVector<f64, N>> {
-    let array = float_array(value, what)?;
-    if array.ndim() != 1 || array.len() != N {
+    let (shape, values) = floats(value, what)?;
+    if shape != [N] {
         return Err(PyValueError::new_err(format!(
-            "{what}: expected {N} numbers, got an array of shape {:?}",
-            array.shape()
+            "{what}: expected {N} numbers, got an array of shape {shape:?}"
         )));
     }
-    let view = array.readonly();
-    let view = view.as_array();
-    Ok(SVector::from_iterator(view.iter().copied()))
+    Ok(SVector::from_column_slice(&values))
 }
 
 /// `value` as an `R x C` matrix (nested sequences or a 2-D array, row-major as NumPy's).
@@ -66,16 +64,13 @@ pub fn vector<const N: usize>(value: &Bound<'_, PyAny>, what: &str) -> PyResult<
 /// # Errors
 /// `ValueError` naming `what` for another shape.
 pub fn matrix<const R: usize, const C: usize>(value: &Bound<'_, PyAny>, what: &str) -> PyResult<SMatrix<f64, R, C>> {
-    let array = float_array(value, what)?;
-    if array.shape() != [R, C] {
+    let (shape, values) = floats(value, what)?;
+    if shape != [R, C] {
         return Err(PyValueError::new_err(format!(
-            "{what}: expected a {R}x{C} array, got shape {:?}",
-            array.shape()
+            "{what}: expected a {R}x{C} array, got shape {shape:?}"
         )));
     }
-    let view = array.readonly();
-    let view = view.as_array();
-    Ok(SMatrix::from_fn(|i, j| view[[i, j]]))
+    Ok(SMatrix::from_row_slice(&values))
 }
 
 /// A tool pose from a 4x4 homogeneous matrix (world frame {w}, metres), checked as the C ABI
@@ -88,29 +83,65 @@ pub fn pose(value: &Bound<'_, PyAny>, what: &str) -> PyResult<Isometry3<f64>> {
     pose_from_matrix(&h).map_err(|e| status_error(kinematics_status(&e), format!("{what}: {e}")))
 }
 
-/// A NumPy vector.
-pub fn array1<'py>(py: Python<'py>, values: impl IntoIterator<Item = f64>) -> Bound<'py, PyArray1<f64>> {
-    Array1::from_iter(values).into_pyarray(py)
+/// A NumPy array of `dtype` and `shape` from its elements in row-major order.
+fn ndarray<'py, T: for<'a> IntoPyObject<'a>>(
+    py: Python<'py>,
+    values: Vec<T>,
+    dtype: &str,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyAny>> {
+    let numpy = py.import("numpy")?;
+    numpy
+        .call_method1("array", (PyList::new(py, values)?, dtype))?
+        .call_method1("reshape", (shape.to_vec(),))
 }
 
-/// A NumPy matrix from a nalgebra matrix (row-major, as NumPy's default).
+/// A float64 NumPy vector.
+///
+/// # Errors
+/// When NumPy cannot be imported.
+pub fn array1<'py>(py: Python<'py>, values: impl IntoIterator<Item = f64>) -> PyResult<Bound<'py, PyAny>> {
+    let values: Vec<f64> = values.into_iter().collect();
+    let n = values.len();
+    ndarray(py, values, "float64", &[n])
+}
+
+/// A NumPy vector of `dtype` (`"bool"`, `"uint32"`, ...).
+///
+/// # Errors
+/// When NumPy cannot be imported.
+pub fn typed1<'py, T: for<'a> IntoPyObject<'a>>(
+    py: Python<'py>,
+    values: Vec<T>,
+    dtype: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let n = values.len();
+    ndarray(py, values, dtype, &[n])
+}
+
+/// A float64 NumPy matrix from a nalgebra matrix.
+///
+/// # Errors
+/// When NumPy cannot be imported.
 pub fn array2<'py, const R: usize, const C: usize>(
     py: Python<'py>,
     m: &SMatrix<f64, R, C>,
-) -> Bound<'py, PyArray2<f64>> {
-    Array2::from_shape_fn((R, C), |(i, j)| m[(i, j)]).into_pyarray(py)
+) -> PyResult<Bound<'py, PyAny>> {
+    let values: Vec<f64> = (0..R).flat_map(|i| (0..C).map(move |j| m[(i, j)])).collect();
+    ndarray(py, values, "float64", &[R, C])
 }
 
-/// A NumPy `(rows, N)` array from one `N`-vector per row.
+/// A float64 NumPy `(rows, N)` array from one `N`-vector per row.
+///
+/// # Errors
+/// When NumPy cannot be imported.
 pub fn rows<'py, const N: usize>(
     py: Python<'py>,
     rows: impl ExactSizeIterator<Item = SVector<f64, N>>,
-) -> Bound<'py, PyArray2<f64>> {
+) -> PyResult<Bound<'py, PyAny>> {
     let n = rows.len();
-    let flat: Vec<f64> = rows.flat_map(|r| r.iter().copied().collect::<Vec<_>>()).collect();
-    Array2::from_shape_vec((n, N), flat)
-        .unwrap_or_else(|_| Array2::zeros((n, N)))
-        .into_pyarray(py)
+    let values: Vec<f64> = rows.flat_map(|r| r.iter().copied().collect::<Vec<_>>()).collect();
+    ndarray(py, values, "float64", &[n, N])
 }
 
 /// Where a configuration, a robot or a scenario comes from.

@@ -7,7 +7,6 @@ use crate::convert::{Source, array1, array2, pose, status_error, vector};
 use nalgebra::{Vector3, Vector6};
 use nmpc_decomp::status::kinematics_status;
 use nmpc_kinematics::{Elbow, Shoulder, Wrist};
-use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -17,7 +16,7 @@ use pyo3::types::PyDict;
 #[derive(Debug)]
 pub struct IkSolution {
     /// Joint angles, rad, each in (-pi, pi] (a NumPy array of 6).
-    q: Py<PyArray1<f64>>,
+    q: PyObject,
     /// `"shoulder/elbow/wrist"`, e.g. `"front/up/no-flip"`.
     branch: String,
     /// `"front"` or `"back"`.
@@ -77,10 +76,10 @@ impl Robot {
         robot: &nmpc_kinematics::Robot,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let q: Vector6<f64> = vector::<6>(q, "q")?;
         finite(&q, "q")?;
-        Ok(array2(py, &robot.forward(&q).to_homogeneous()))
+        array2(py, &robot.forward(&q).to_homogeneous())
     }
 
     /// Every real IK solution of `pose`, as `nmpc_ik` gives them, with their branches.
@@ -90,27 +89,28 @@ impl Robot {
         let all = robot
             .inverse(&goal)
             .map_err(|e| status_error(kinematics_status(&e), e.to_string()))?;
-        Ok(all
-            .iter()
-            .map(|s| IkSolution {
-                q: array1(py, s.q.iter().copied()).unbind(),
-                branch: s.branch.to_string(),
-                shoulder: match s.branch.shoulder {
-                    Shoulder::Front => "front",
-                    Shoulder::Back => "back",
-                },
-                elbow: match s.branch.elbow {
-                    Elbow::Up => "up",
-                    Elbow::Down => "down",
-                },
-                wrist: match s.branch.wrist {
-                    Wrist::NoFlip => "no-flip",
-                    Wrist::Flip => "flip",
-                },
-                wrist_singular: s.wrist_singular,
-                within_limits: robot.limits().contains(&s.q, 0.0),
+        all.iter()
+            .map(|s| {
+                Ok(IkSolution {
+                    q: array1(py, s.q.iter().copied())?.unbind(),
+                    branch: s.branch.to_string(),
+                    shoulder: match s.branch.shoulder {
+                        Shoulder::Front => "front",
+                        Shoulder::Back => "back",
+                    },
+                    elbow: match s.branch.elbow {
+                        Elbow::Up => "up",
+                        Elbow::Down => "down",
+                    },
+                    wrist: match s.branch.wrist {
+                        Wrist::NoFlip => "no-flip",
+                        Wrist::Flip => "flip",
+                    },
+                    wrist_singular: s.wrist_singular,
+                    within_limits: robot.limits().contains(&s.q, 0.0),
+                })
             })
-            .collect())
+            .collect()
     }
 }
 
@@ -147,11 +147,11 @@ impl Robot {
     fn limits<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let l = self.inner.limits();
         let d = PyDict::new(py);
-        d.set_item("position_min", array1(py, l.position_min.iter().copied()))?;
-        d.set_item("position_max", array1(py, l.position_max.iter().copied()))?;
-        d.set_item("velocity", array1(py, l.velocity.iter().copied()))?;
-        d.set_item("acceleration", array1(py, l.acceleration.iter().copied()))?;
-        d.set_item("jerk", array1(py, l.jerk.iter().copied()))?;
+        d.set_item("position_min", array1(py, l.position_min.iter().copied())?)?;
+        d.set_item("position_max", array1(py, l.position_max.iter().copied())?)?;
+        d.set_item("velocity", array1(py, l.velocity.iter().copied())?)?;
+        d.set_item("acceleration", array1(py, l.acceleration.iter().copied())?)?;
+        d.set_item("jerk", array1(py, l.jerk.iter().copied())?)?;
         Ok(d)
     }
 
@@ -164,7 +164,7 @@ impl Robot {
 
     /// Forward kinematics: the tool pose at `q` (6 joints, rad) as a 4x4 homogeneous matrix in
     /// the world frame {w}, m.
-    fn fk<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn fk<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         Self::fk_of(&self.inner, py, q)
     }
 
@@ -184,34 +184,34 @@ impl Robot {
     }
 
     /// The wrist point `p_w^zeta(q_m)` of eq. (2), m, from the arm joints `q_m` (3, rad).
-    fn wrist_point<'py>(&self, py: Python<'py>, q_m: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn wrist_point<'py>(&self, py: Python<'py>, q_m: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let q_m = arm(q_m, "q_m")?;
         finite(&q_m, "q_m")?;
-        Ok(array1(py, self.inner.wrist_point(&q_m).iter().copied()))
+        array1(py, self.inner.wrist_point(&q_m).iter().copied())
     }
 
     /// The geometric Jacobian `J_w^e(q)` (eq. (4)), 6x6: rows 0..3 map joint rates to the tool
     /// point's velocity, rows 3..6 to the tool's angular velocity, in {w}.
-    fn jacobian<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn jacobian<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let q: Vector6<f64> = vector::<6>(q, "q")?;
         finite(&q, "q")?;
-        Ok(array2(py, &self.inner.jacobian(&q)))
+        array2(py, &self.inner.jacobian(&q))
     }
 
     /// `J_trans(q_m) = d p_w^zeta / d q_m` (Section 2.2), 3x3: the wrist point's velocity in {w}
     /// per arm joint rate.
-    fn arm_jacobian<'py>(&self, py: Python<'py>, q_m: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn arm_jacobian<'py>(&self, py: Python<'py>, q_m: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let q_m = arm(q_m, "q_m")?;
         finite(&q_m, "q_m")?;
-        Ok(array2(py, &self.inner.arm_jacobian(&q_m)))
+        array2(py, &self.inner.arm_jacobian(&q_m))
     }
 
     /// `J_rot(q_o)` (Section 2.2), 3x3: the flange's angular velocity relative to {m}, in {m},
     /// per wrist joint rate (`q_o`: joints 4..6, rad).
-    fn wrist_jacobian<'py>(&self, py: Python<'py>, q_o: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn wrist_jacobian<'py>(&self, py: Python<'py>, q_o: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let q_o = vector::<3>(q_o, "q_o")?;
         finite(&q_o, "q_o")?;
-        Ok(array2(py, &self.inner.wrist_jacobian(&q_o)))
+        array2(py, &self.inner.wrist_jacobian(&q_o))
     }
 
     fn __repr__(&self) -> String {

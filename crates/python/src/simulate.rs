@@ -2,14 +2,13 @@
 //! code `nmpc-eval` runs), returned as a `Result` with the time series as NumPy arrays, the
 //! metrics and the verdict.
 
-use crate::convert::{Source, array1, rows, status_error};
+use crate::convert::{Source, array1, rows, status_error, typed1};
 use nalgebra::Vector6;
 use nmpc_decomp::status::{runtime_status, setup_status};
 use nmpc_ocp::ExecutionMode;
 use nmpc_sim::metrics::{Clearance, Violations};
 use nmpc_sim::scenario::Timing;
 use nmpc_sim::{Evaluation, Metrics, Scenario};
-use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -56,48 +55,48 @@ pub struct SimulationResult {
     /// Every metric of the run (`nmpc_sim::Metrics`), as nested dicts.
     metrics: Py<PyDict>,
     /// Start configuration, rad (6).
-    q0: Py<PyArray1<f64>>,
+    q0: PyObject,
     /// End of the planned motion, s.
     motion_end: f64,
     /// Wall time of the run, s.
     wall_seconds: f64,
     /// Time, s (n).
-    t: Py<PyArray1<f64>>,
+    t: PyObject,
     /// The command sent for `t`, rad (n, 6).
-    q_cmd: Py<PyArray2<f64>>,
+    q_cmd: PyObject,
     /// The simulated arm's joints at `t`, rad (n, 6).
-    q: Py<PyArray2<f64>>,
+    q: PyObject,
     /// The reference joints at `t`, rad (n, 6).
-    q_ref: Py<PyArray2<f64>>,
+    q_ref: PyObject,
     /// Tool position of the simulated arm, m (n, 3).
-    tool: Py<PyArray2<f64>>,
+    tool: PyObject,
     /// Reference tool position, m (n, 3).
-    tool_ref: Py<PyArray2<f64>>,
+    tool_ref: PyObject,
     /// Wrist point of the simulated arm, m (n, 3).
-    wrist: Py<PyArray2<f64>>,
+    wrist: PyObject,
     /// Reference wrist point, m (n, 3).
-    wrist_ref: Py<PyArray2<f64>>,
+    wrist_ref: PyObject,
     /// Tool position error, reference minus arm, m (n, 3).
-    position_error: Py<PyArray2<f64>>,
+    position_error: PyObject,
     /// Orientation error `e~` of eq. (11), reference vs. arm (n, 3).
-    orientation_error: Py<PyArray2<f64>>,
+    orientation_error: PyObject,
     /// Tool position error against the goal, m (n).
-    goal_position_error: Py<PyArray1<f64>>,
+    goal_position_error: PyObject,
     /// Wrist point to the nearest widened sphere, m (n; `inf` without obstacles).
-    wrist_clearance: Py<PyArray1<f64>>,
+    wrist_clearance: PyObject,
     /// Tool tip to the nearest physical sphere, m (n).
-    tool_clearance: Py<PyArray1<f64>>,
+    tool_clearance: PyObject,
     /// A solve was adopted in the step (n, bool).
-    solved: Py<PyArray1<bool>>,
+    solved: PyObject,
     /// Wall time of the last finished solve, s (n).
-    solve_seconds: Py<PyArray1<f64>>,
+    solve_seconds: PyObject,
     /// Its iterations (n).
-    iterations: Py<PyArray1<u32>>,
+    iterations: PyObject,
     /// The step's flags (`FLAG_*`, n).
-    flags: Py<PyArray1<u32>>,
+    flags: PyObject,
     /// When the state the followed plan was solved from was current, s (n; `-inf` before the
     /// first plan).
-    data_time: Py<PyArray1<f64>>,
+    data_time: PyObject,
 }
 
 #[pymethods]
@@ -196,9 +195,12 @@ fn result(py: Python<'_>, e: &Evaluation) -> PyResult<SimulationResult> {
     let run = &e.trace.run;
     let samples = &run.samples;
     let rows_of = &e.trace.rows;
-    let joints = |f: fn(&nmpc_sim::simulation::Sample) -> Vector6<f64>| rows(py, samples.iter().map(f)).unbind();
-    let vec3 = |f: fn(&nmpc_sim::trace::Row) -> nalgebra::Vector3<f64>| rows(py, rows_of.iter().map(f)).unbind();
-    let scalar = |f: fn(&nmpc_sim::trace::Row) -> f64| array1(py, rows_of.iter().map(f)).unbind();
+    let joints =
+        |f: fn(&nmpc_sim::simulation::Sample) -> Vector6<f64>| rows(py, samples.iter().map(f)).map(Bound::unbind);
+    let vec3 =
+        |f: fn(&nmpc_sim::trace::Row) -> nalgebra::Vector3<f64>| rows(py, rows_of.iter().map(f)).map(Bound::unbind);
+    let scalar = |f: fn(&nmpc_sim::trace::Row) -> f64| array1(py, rows_of.iter().map(f)).map(Bound::unbind);
+    let per_sample = |f: fn(&nmpc_sim::simulation::Sample) -> f64| array1(py, samples.iter().map(f)).map(Bound::unbind);
     let failures = e.metrics.failures();
     Ok(SimulationResult {
         name: e.scenario.name.clone(),
@@ -210,27 +212,27 @@ fn result(py: Python<'_>, e: &Evaluation) -> PyResult<SimulationResult> {
         verdict: if failures.is_empty() { "pass" } else { "FAIL" },
         failures,
         metrics: metrics(py, &e.metrics)?.unbind(),
-        q0: array1(py, run.q0.iter().copied()).unbind(),
+        q0: array1(py, run.q0.iter().copied())?.unbind(),
         motion_end: run.motion_end,
         wall_seconds: run.wall_seconds,
-        t: array1(py, samples.iter().map(|s| s.t)).unbind(),
-        q_cmd: joints(|s| s.command),
-        q: joints(|s| s.q),
-        q_ref: joints(|s| s.reference),
-        tool: vec3(|r| r.tool),
-        tool_ref: vec3(|r| r.tool_reference),
-        wrist: vec3(|r| r.wrist),
-        wrist_ref: vec3(|r| r.wrist_reference),
-        position_error: vec3(|r| r.position_error),
-        orientation_error: vec3(|r| r.orientation_error),
-        goal_position_error: scalar(|r| r.goal_position_error),
-        wrist_clearance: scalar(|r| r.wrist_clearance),
-        tool_clearance: scalar(|r| r.tool_clearance),
-        solved: PyArray1::from_iter(py, samples.iter().map(|s| s.info.solved)).unbind(),
-        solve_seconds: array1(py, samples.iter().map(|s| s.info.solve_seconds)).unbind(),
-        iterations: PyArray1::from_iter(py, samples.iter().map(|s| s.info.iterations)).unbind(),
-        flags: PyArray1::from_iter(py, samples.iter().map(|s| s.info.flags)).unbind(),
-        data_time: array1(py, samples.iter().map(|s| s.data_time)).unbind(),
+        t: per_sample(|s| s.t)?,
+        q_cmd: joints(|s| s.command)?,
+        q: joints(|s| s.q)?,
+        q_ref: joints(|s| s.reference)?,
+        tool: vec3(|r| r.tool)?,
+        tool_ref: vec3(|r| r.tool_reference)?,
+        wrist: vec3(|r| r.wrist)?,
+        wrist_ref: vec3(|r| r.wrist_reference)?,
+        position_error: vec3(|r| r.position_error)?,
+        orientation_error: vec3(|r| r.orientation_error)?,
+        goal_position_error: scalar(|r| r.goal_position_error)?,
+        wrist_clearance: scalar(|r| r.wrist_clearance)?,
+        tool_clearance: scalar(|r| r.tool_clearance)?,
+        solved: typed1(py, samples.iter().map(|s| s.info.solved).collect(), "bool")?.unbind(),
+        solve_seconds: per_sample(|s| s.info.solve_seconds)?,
+        iterations: typed1(py, samples.iter().map(|s| s.info.iterations).collect(), "uint32")?.unbind(),
+        flags: typed1(py, samples.iter().map(|s| s.info.flags).collect(), "uint32")?.unbind(),
+        data_time: per_sample(|s| s.data_time)?,
     })
 }
 

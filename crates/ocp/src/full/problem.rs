@@ -32,6 +32,7 @@ use crate::horizon::HorizonOcp;
 use crate::ipopt::Point;
 use crate::problem::{
     Bounds, Grid, Layout, Sphere, check_instance, elbow_interval, finite, predict_spheres, shift_point_on,
+    stage_zero_rates,
 };
 use crate::reference::Reference;
 use crate::settings::{Formulation, OcpSettings};
@@ -252,12 +253,8 @@ impl FullProblem {
     pub(crate) fn fill_bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
         let l = &self.layout;
         let d = &self.data;
-        let elbow = elbow_interval(
-            &self.robot,
-            self.settings.elbow_margin,
-            d.q0[2],
-            d.first_input.unwrap_or(d.u_prev[0])[2],
-        );
+        let (v, a) = stage_zero_rates(self.settings.dt, d.first_input.as_ref(), &d.u_prev);
+        let elbow = elbow_interval(&self.robot, self.settings.elbow_margin, d.q0[2], v[2], a[2]);
         let bounds = Bounds {
             q0: d.q0.as_slice(),
             first_input: d.first_input.as_ref().map(|u| u.as_slice()),

@@ -98,7 +98,8 @@ pub struct SqpSolver<O> {
     ocp: O,
     mode: SqpMode,
     hessian: SqpHessian,
-    qp_mu0: f64,
+    /// The QP solver's settings, validated when the solver is built.
+    qp_settings: QpSettings,
     tol: f64,
     max_iter: u32,
     homes: Vec<Home>,
@@ -127,7 +128,26 @@ pub struct SqpSolver<O> {
 
 impl<O: Nlp + Staged> SqpSolver<O> {
     /// An SQP solver of `ocp`.
-    pub fn new(ocp: O, settings: &OcpSettings) -> Self {
+    ///
+    /// # Errors
+    /// [`Error::InvalidSettings`](crate::Error::InvalidSettings) when the QP solver refuses its
+    /// settings (`ocp.sqp.qp_mu0`).
+    pub fn new(ocp: O, settings: &OcpSettings) -> Result<Self> {
+        let qp_settings = QpSettings {
+            max_iter: 100,
+            tol_stat: 1e-10,
+            tol_eq: 1e-10,
+            tol_ineq: 1e-10,
+            tol_comp: 1e-10,
+            mu0: settings.sqp.qp_mu0,
+            ..QpSettings::default()
+        };
+        qp_settings
+            .validate()
+            .map_err(|e| crate::Error::InvalidSettings {
+                field: "ocp.sqp.qp_mu0",
+                problem: format!("the QP solver refuses its settings: {e}"),
+            })?;
         let sizes = ocp.sizes();
         let (n, m) = (sizes.variables, sizes.constraints);
         let StageHomes { vars: homes, dynamics } = ocp.stage_homes();
@@ -146,11 +166,11 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             g: vec![0.0; m],
             grad: vec![0.0; n],
         };
-        Self {
+        Ok(Self {
             ocp,
             mode: settings.sqp.mode,
             hessian: settings.sqp.hessian,
-            qp_mu0: settings.sqp.qp_mu0,
+            qp_settings,
             tol: settings.tol,
             max_iter: settings.max_iter,
             homes,
@@ -171,7 +191,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             parts: None,
             nu: 0.0,
             qp_iterations: 0,
-        }
+        })
     }
 
     /// QP iterations of the last solve (all its SQP iterations together).
@@ -186,16 +206,9 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         }
         let staging = Staging::new(&self.ocp, &self.homes, &self.dynamics, &self.fixed);
         let qp = OcpQp::new(staging.dims());
-        let settings = QpSettings {
-            max_iter: 100,
-            tol_stat: 1e-10,
-            tol_eq: 1e-10,
-            tol_ineq: 1e-10,
-            tol_comp: 1e-10,
-            mu0: self.qp_mu0,
-            ..QpSettings::default()
-        };
-        let ws = Workspace::new(staging.dims(), settings).unwrap_or_else(|e| unreachable!("QP settings: {e}"));
+        // The settings were validated in `new`, and they are all `Workspace::new` checks.
+        let ws = Workspace::new(staging.dims(), self.qp_settings.clone())
+            .unwrap_or_else(|e| unreachable!("QP settings validated when built: {e}"));
         let sol = Solution::new(staging.dims());
         self.parts = Some(QpParts { staging, qp, ws, sol });
     }
@@ -456,7 +469,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
 /// The SQP as the controller's solver ([`crate::horizon`]).
 impl<O: HorizonOcp + Nlp + Staged> OcpSolver<O> for SqpSolver<O> {
     fn build(ocp: O, settings: &OcpSettings) -> Result<Self> {
-        Ok(Self::new(ocp, settings))
+        Self::new(ocp, settings)
     }
 
     fn ocp(&self) -> &O {
