@@ -142,12 +142,10 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             mu0: settings.sqp.qp_mu0,
             ..QpSettings::default()
         };
-        qp_settings
-            .validate()
-            .map_err(|e| crate::Error::InvalidSettings {
-                field: "ocp.sqp.qp_mu0",
-                problem: format!("the QP solver refuses its settings: {e}"),
-            })?;
+        qp_settings.validate().map_err(|e| crate::Error::InvalidSettings {
+            field: "ocp.sqp.qp_mu0",
+            problem: format!("the QP solver refuses its settings: {e}"),
+        })?;
         let sizes = ocp.sizes();
         let (n, m) = (sizes.variables, sizes.constraints);
         let StageHomes { vars: homes, dynamics } = ocp.stage_homes();
