@@ -323,7 +323,7 @@ fn refused_qp_settings_fail_the_build() {
     let mut s = deterministic().ocp;
     // The OCP checks its own settings (a negative `qp_mu0` is refused there too): the SQP is
     // given settings the OCP was not built with.
-    let ocp = nmpc_ocp::Problem::new(nmpc_kinematics::Robot::staubli_tx2_90(), s.clone()).unwrap();
+    let ocp = nmpc_ocp::Problem::new(nmpc_kinematics::Robot::staubli_tx2_90(), s).unwrap();
     s.sqp.qp_mu0 = -1.0;
     match SqpSolver::new(ocp.clone(), &s) {
         Err(nmpc_ocp::Error::InvalidSettings { field, .. }) => assert_eq!(field, "ocp.sqp.qp_mu0"),
