@@ -300,9 +300,10 @@ impl Plan {
     /// the fine horizon. With [`Wrist::Orientation`] the wrist joints of `now` are kept, at rest
     /// (the OCP does not depend on them).
     ///
-    /// Where the command stream has left the plan by more than [`LIMITED_REPORT`] (the envelope
-    /// could not follow it: [`flags::LIMITED`]), the predicted joints carry that offset, so that
-    /// the next solve starts where the arm will be rather than where the plan would have put it.
+    /// Where the command stream has left the plan by more than 1e-4 rad (`LIMITED_REPORT`: the
+    /// envelope could not follow it, [`flags::LIMITED`]), the predicted joints carry that offset,
+    /// so that the next solve starts where the arm will be rather than where the plan would have
+    /// put it.
     /// Without it, the solves of background mode never saw the offset (synchronous mode solves
     /// from the command state itself), and it grew from plan to plan: measured in 4.4 (a) with
     /// the SQP in background mode, 0.1 mrad to 5 mrad over three plans (`docs/ocp.md`).
