@@ -29,7 +29,7 @@ use crate::nmpc::{
     Controller, ControllerSettings, Solution, StepInfo, check_band, check_rest_state, check_step_input, cycle_envelope,
     flags, replace_obstacles, step_info,
 };
-use crate::orientation::OrientationController;
+use crate::orientation::{OrientationController, WristState};
 use crate::problem::Sphere;
 use crate::reference::Reference;
 use nalgebra::{Vector3, Vector6};
@@ -353,6 +353,8 @@ pub struct CycleController {
     envelope: LimitEnvelope,
     wrist: Wrist,
     orientation: OrientationController,
+    /// Eq. (13)'s own integrated wrist joints ([`WristState`]).
+    wrist_state: WristState,
     setup: Setup,
     staged: Option<Setup>,
     /// The staged set-up was swapped in: `staged` holds the replaced one, to be dropped by the
@@ -391,6 +393,7 @@ impl CycleController {
                 .with_braking(split(&robot.limits().acceleration).1 * settings.orientation_braking),
             envelope,
             wrist,
+            wrist_state: WristState::at_rest(&split(q).1),
             setup: Setup::hold(q, settings.ocp.max_spheres),
             staged: None,
             staged_spent: false,
@@ -471,6 +474,7 @@ impl CycleController {
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
         check_rest_state(&self.robot, t, q)?;
         self.envelope.reset(q);
+        self.wrist_state = WristState::at_rest(&split(q).1);
         if let Some(staged) = self.staged.take()
             && !self.staged_spent
         {
@@ -642,18 +646,20 @@ impl CycleController {
                     Wrist::Orientation => {
                         // Eq. (13) for the wrist joints, with `R_w^m` of the planned `q_m`.
                         let ((q_m, _), (u_m, _), (acc_m, _)) = (split(&q), split(&u), split(&acc));
-                        let (_, q_o) = split(&self.envelope.position());
-                        let o = self.orientation.rate(&self.robot, &q_m, &q_o, &desired.rotation);
-                        let rate = if self.settings.orientation_feedforward {
-                            o.rate + split(&reference.velocity(t_next)).1
+                        let feedforward = if self.settings.orientation_feedforward {
+                            split(&reference.velocity(t_next)).1
                         } else {
-                            o.rate
+                            Vector3::zeros()
                         };
-                        (
-                            join(&q_m, &(q_o + rate * cycle)),
-                            join(&u_m, &rate),
-                            join(&acc_m, &Vector3::zeros()),
-                        )
+                        let o = self.orientation.integrate(
+                            &self.robot,
+                            &q_m,
+                            &mut self.wrist_state,
+                            &desired.rotation,
+                            &feedforward,
+                            cycle,
+                        );
+                        (join(&q_m, &o.q), join(&u_m, &o.velocity), join(&acc_m, &o.acceleration))
                     }
                     Wrist::Planned => (q, u, acc),
                 };
@@ -668,7 +674,10 @@ impl CycleController {
             None => {
                 flags |= flags::STOPPING;
                 self.exhausted = self.plan.id != 0;
-                self.envelope.stop()
+                let step = self.envelope.stop();
+                // Eq. (13) resumes from where the wrist is brought to rest.
+                self.wrist_state = WristState::at_rest(&split(&step.q).1);
+                step
             }
         };
         self.covered = target.is_some();

@@ -7,7 +7,9 @@
 mod common;
 
 use common::*;
-use nmpc_ocp::{Formulation, FullProblem, Problem, flags};
+use nalgebra::Vector6;
+use nmpc_kinematics::Robot;
+use nmpc_ocp::{Formulation, FullProblem, Nmpc, Problem, flags};
 
 fn run<O: Ocp>(formulation: Formulation) {
     let mut settings = deterministic();
@@ -115,3 +117,34 @@ fn jittered_calls_give_the_commands_of_the_grid<O: Ocp>() {
 }
 
 for_both_ocps!(jittered_calls_give_the_commands_of_the_grid);
+
+/// The goal the 10⁶-cycle background soak missed (issue 17; `ci/soak.c` seed 1, cycle 862,050):
+/// a turn of the wrist in the shortest time within the limits. With eq. (13) evaluated at the
+/// envelope's output, `q4` and `q6` swung ±0.2 rad at their acceleration limits for the whole
+/// 8 s window and the tool ended 15 mm off (reproduced deterministically); with eq. (13) on its
+/// own state (`orientation.rs`) the wrist settles.
+#[test]
+fn wrist_settles_after_the_soak_goal_of_issue_17() {
+    let robot = Robot::staubli_tx2_90();
+    let q0 = Vector6::new(-1.175312, -0.188282, 1.306421, 0.476262, 0.738365, 0.941044);
+    let q_goal = Vector6::new(-0.753045, -0.315451, 1.636667, -0.439541, 0.566523, -0.836463);
+    let goal = robot.forward(&q_goal);
+    let mut c = Nmpc::<Problem>::new(robot.clone(), deterministic(), &q0).unwrap();
+    c.set_goal(&goal, 0.0, None).unwrap();
+    let cycles = run_ideal(&mut c, &q0, 8.0, |_, _, _| {});
+    let last = cycles[cycles.len() - 1];
+    let (position, orientation) = pose_errors(&robot, &last.q, &goal);
+    let swinging = cycles[cycles.len() - 250..]
+        .windows(2)
+        .map(|w| (w[1].q - w[0].q).amax() / c.settings().cycle)
+        .fold(0.0, f64::max);
+    println!(
+        "after 8 s: {:.4} mm, {orientation:.2e} rad, fastest joint in the last second {swinging:.2e} rad/s",
+        position * 1e3
+    );
+    assert!(
+        position < 1e-4 && orientation < 1e-3,
+        "{position} m, {orientation} rad off"
+    );
+    assert!(swinging < 1e-3, "still moving at {swinging} rad/s");
+}
