@@ -333,3 +333,45 @@ fn refused_qp_settings_fail_the_build() {
     s.sqp.qp_mu0 = 1e8;
     assert!(SqpSolver::new(ocp, &s).is_ok());
 }
+
+/// The SQP's 300-iteration tail next to a sphere (issue 15): Table 3's one-obstacle case
+/// (`benches/lib.rs`: the tool 4 cm lower, a sphere of 5 cm 15 cm above the reference wrist
+/// point at 1.25 s), decomposed, k = 10, in the run started 8 ms late. Its solve at 0.72 s
+/// reached IPOPT's point in 4 iterations and then took full steps of 1e-9 at the QP's
+/// stationarity floor (1e-5 with the QP's `tol_stat` 1e-10, relative to the soft rows' exact
+/// L1 weights) until the 300-iteration limit, and was not adopted. With `tol_stat` 1e-12 every
+/// solve of the run converges, in a few iterations.
+#[test]
+fn no_solve_stalls_at_the_qp_floor_next_to_the_sphere() {
+    let robot = nmpc_kinematics::Robot::staubli_tx2_90();
+    let z = -0.445;
+    let offset = 0.008;
+    let q0 = start_q(&robot, z);
+    let mut s = deterministic();
+    s.ocp.solver = SolverKind::Sqp;
+    s.ocp.max_spheres = 1;
+    let mut c = Nmpc::<nmpc_ocp::Problem, nmpc_ocp::Backend<nmpc_ocp::Problem>>::new(robot, s, &q0).unwrap();
+    c.set_goal(&goal_pose(z), T0 + offset, Some(DURATION)).unwrap();
+    let centre = c.reference().wrist_point(c.robot(), 1.25 + offset) + Vector3::new(0.0, 0.0, 0.15);
+    c.set_obstacles(0.0, &[(centre, Vector3::zeros(), 0.05)]).unwrap();
+    let h = c.settings().cycle;
+    let mut q = q0;
+    let mut worst = (0.0, 0u32);
+    for i in 0..(0.76 / h).round() as usize {
+        let t = i as f64 * h;
+        let (cmd, info) = c.step(t, &q).unwrap();
+        if let Some(status) = info.status {
+            assert!(
+                status.is_optimal(),
+                "t = {t:.3}: {status:?} after {} iterations",
+                info.iterations
+            );
+            if info.iterations > worst.1 {
+                worst = (t, info.iterations);
+            }
+        }
+        q = cmd;
+    }
+    println!("most SQP iterations: {} (t = {:.3})", worst.1, worst.0);
+    assert!(worst.1 <= 50, "{} SQP iterations at t = {:.3}", worst.1, worst.0);
+}

@@ -135,7 +135,13 @@ impl<O: Nlp + Staged> SqpSolver<O> {
     pub fn new(ocp: O, settings: &OcpSettings) -> Result<Self> {
         let qp_settings = QpSettings {
             max_iter: 100,
-            tol_stat: 1e-10,
+            // The QP's stationarity test is relative to its largest data, here the exact L1
+            // weights of the soft rows (about 1e5): at 1e-10 a QP "solved" to a residual of
+            // 1e-5, above what the SQP's own dual test asks for (1e-6 at `tol` 1e-8), and the SQP
+            // took full steps of 1e-9 at that floor until its 300-iteration limit (5 of 320
+            // solves of Table 3's one obstacle, decomposed, k = 10). At 1e-12 none does
+            // (`docs/ocp.md`, "The QP's stationarity floor").
+            tol_stat: 1e-12,
             tol_eq: 1e-10,
             tol_ineq: 1e-10,
             tol_comp: 1e-10,
