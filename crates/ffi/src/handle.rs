@@ -176,6 +176,16 @@ impl From<Failure> for Fail {
     }
 }
 
+/// How a caller of [`NmpcController::step`] names the measurement and the command reader, for
+/// the notes of a step.
+#[derive(Debug, Clone, Copy)]
+pub struct StepNames {
+    /// The measurement argument, e.g. `q_measured`.
+    pub measurement: &'static str,
+    /// Where the advanced command is read, e.g. `nmpc_controller_command`.
+    pub command: &'static str,
+}
+
 /// What a step produced.
 pub struct Stepped {
     /// The command for `t + cycle`.
@@ -413,12 +423,29 @@ impl NmpcController {
     }
 
     /// One cycle. A non-finite measurement is ignored (the command stream continues as if it
-    /// had matched the command), and reported in `Stepped::measurement_ignored`.
+    /// had matched the command), and reported in `Stepped::measurement_ignored`. That, and a
+    /// fault of the solver thread, leave a note in the last error that names the caller's
+    /// measurement and command reader as `names` gives them (the C ABI's and Python's).
     ///
     /// # Errors
     /// NMPC_ERR_NOT_RESET; as [`Controller::step`] for a non-finite or decreasing `t` (nothing
     /// changes then).
-    pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<Stepped, Fail> {
+    pub fn step(&mut self, t: f64, q_measured: &Vector6<f64>, names: &StepNames) -> Result<Stepped, Fail> {
+        let stepped = self.step_quietly(t, q_measured)?;
+        if stepped.measurement_ignored {
+            self.note(format_args!(
+                "{} is not finite: ignored; the command advanced ({})",
+                names.measurement, names.command
+            ));
+        } else if stepped.faulted {
+            self.note(format_args!(
+                "the solver thread caught a panic: the arm is being stopped; reset the controller"
+            ));
+        }
+        Ok(stepped)
+    }
+
+    fn step_quietly(&mut self, t: f64, q_measured: &Vector6<f64>) -> Result<Stepped, Fail> {
         self.require_reset()?;
         if !t.is_finite() {
             return Err(Fail::new(

@@ -22,9 +22,9 @@ mod handle;
 pub mod status;
 pub mod types;
 
-pub use handle::NmpcController;
 #[cfg(feature = "fault-injection")]
 pub use handle::inject_panic;
+pub use handle::{NmpcController, StepNames};
 pub use status::NmpcStatus;
 pub use types::{NmpcSphere, NmpcStepInfo};
 
@@ -462,17 +462,13 @@ pub unsafe extern "C" fn nmpc_controller_step(
             if q_command.is_null() {
                 return Err(null("q_command"));
             }
-            let stepped = c.step(t, &Vector6::from(q_measured))?;
+            let names = StepNames {
+                measurement: "q_measured",
+                command: "nmpc_controller_command",
+            };
+            let stepped = c.step(t, &Vector6::from(q_measured), &names)?;
             if stepped.measurement_ignored {
-                c.note(format_args!(
-                    "q_measured is not finite: ignored; the command advanced (nmpc_controller_command)"
-                ));
                 return Ok(NMPC_ERR_INVALID_INPUT);
-            }
-            if stepped.faulted {
-                c.note(format_args!(
-                    "the solver thread caught a panic: the arm is being stopped; reset the controller"
-                ));
             }
             write::<6>(q_command, &stepped.q.into());
             if !info.is_null() {

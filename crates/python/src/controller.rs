@@ -12,9 +12,9 @@
 use crate::convert::{Source, array1, status_error, vector};
 use crate::robot::Robot;
 use nalgebra::{Vector3, Vector6};
-use nmpc_decomp::NmpcController;
 use nmpc_decomp::NmpcStatus::{self, NMPC_DEGRADED, NMPC_ERR_INVALID_INPUT, NMPC_NO_PLAN, NMPC_OK};
 use nmpc_decomp::status::setup_status;
+use nmpc_decomp::{NmpcController, StepNames};
 use nmpc_ocp::{Config, ExecutionMode, flags};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -380,17 +380,13 @@ impl Controller {
             let mut c = self.lock();
             let mut out = None;
             let status = c.guard(false, |c| {
-                let s = c.step(t, &q)?;
+                let names = StepNames {
+                    measurement: "q (the measurement)",
+                    command: "Controller.command()",
+                };
+                let s = c.step(t, &q, &names)?;
                 if s.measurement_ignored {
-                    c.note(format_args!(
-                        "q (the measurement) is not finite: ignored; the command advanced (Controller.command())"
-                    ));
                     return Ok(NMPC_ERR_INVALID_INPUT);
-                }
-                if s.faulted {
-                    c.note(format_args!(
-                        "the solver thread caught a panic: the arm is being stopped; reset the controller"
-                    ));
                 }
                 out = Some((s.q, StepInfo::new(&s.info, s.faulted)));
                 Ok(NMPC_OK)
