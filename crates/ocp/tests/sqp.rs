@@ -375,3 +375,31 @@ fn no_solve_stalls_at_the_qp_floor_next_to_the_sphere() {
     println!("most SQP iterations: {} (t = {:.3})", worst.1, worst.0);
     assert!(worst.1 <= 50, "{} SQP iterations at t = {:.3}", worst.1, worst.0);
 }
+
+/// The SQP's cold solve at rest (Table 3's no-obstacle case, without sphere slots and band
+/// rows, direct formulation, k = 10, t = 0):
+/// the merit is 2.5e-5 there, and a decrease of 6e-17 is below what its evaluation resolves.
+/// The line search took that for a failed descent, halved a 1e-11 step to its shortest, and the
+/// solve ended at the 300-iteration limit with a dual error of 1.3e-8 (tol 1e-8). A slope below
+/// the merit's absolute rounding floor now takes the whole step.
+#[test]
+fn a_flat_step_at_rest_is_taken_whole() {
+    let robot = nmpc_kinematics::Robot::staubli_tx2_90();
+    let q0 = start_q(&robot, START_Z);
+    let mut s = deterministic();
+    s.ocp.solver = SolverKind::Sqp;
+    s.ocp.formulation = Formulation::Direct;
+    // Table 3's no-obstacle rows have no sphere slots and no band rows (`benches/lib.rs`).
+    s.ocp.max_spheres = 0;
+    s.ocp.height_band = false;
+    let mut c = Nmpc::<nmpc_ocp::Problem, nmpc_ocp::Backend<nmpc_ocp::Problem>>::new(robot, s, &q0).unwrap();
+    c.set_goal(&goal_pose(START_Z), T0, Some(DURATION)).unwrap();
+    let (_, info) = c.step(0.0, &q0).unwrap();
+    let status = info.status.unwrap();
+    println!("cold solve at rest: {status:?} after {} iterations", info.iterations);
+    assert!(
+        status.is_optimal() && info.iterations <= 20,
+        "{status:?} after {} iterations",
+        info.iterations
+    );
+}

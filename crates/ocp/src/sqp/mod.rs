@@ -447,8 +447,13 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             }
             let trial_merit = self.trial.f + self.nu * self.violation(&self.trial.g);
             // A slope at the rounding level of the merit (the QP's own residuals) is no descent
-            // test: the step is taken whole.
-            let noise = 1e-12 * merit.abs().max(1e-12);
+            // test: the step is taken whole. The level is relative, with an absolute floor of
+            // 10 ε: the cost's terms are evaluated to about ε each, so a merit of 2.5e-5 (at
+            // rest) cannot resolve a decrease of 6e-17, and the search halved a 1e-11 step down
+            // to its shortest for 300 iterations at a dual error of 1.3e-8 (Table 3, no
+            // obstacle, direct, the cold solve at t = 0). With the QP's positive definite
+            // Hessian `slope ≤ -dᵀHd`, so a step this flat is also this short in the model.
+            let noise = (1e-12 * merit.abs()).max(10.0 * f64::EPSILON);
             if trial_merit <= merit + ARMIJO * alpha * slope.min(0.0) || slope >= -noise || alpha <= MIN_STEP {
                 break;
             }
