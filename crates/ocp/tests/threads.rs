@@ -85,10 +85,12 @@ impl Nlp for Blocking {
 }
 
 /// Runs `steps` cycles of the paper's motion with `solver` on a new thread; true if they ended
-/// within `limit` (else the thread is left to finish later).
-fn closed_loop_ends(solver: SolverKind, steps: usize, limit: Duration) -> bool {
+/// within `limit` (else the thread finishes later), and the thread, to be joined before the
+/// test returns: a thread still inside IPOPT when the process exits races the C++ and Fortran
+/// runtimes' teardown (a SIGSEGV after the test had passed, in CI, 2026-12-17 22:24 UTC).
+fn closed_loop_ends(solver: SolverKind, steps: usize, limit: Duration) -> (bool, std::thread::JoinHandle<()>) {
     let (done, finished) = mpsc::channel();
-    std::thread::spawn(move || {
+    let thread = std::thread::spawn(move || {
         let mut s = deterministic();
         s.ocp.solver = solver;
         let robot = nmpc_kinematics::Robot::staubli_tx2_90();
@@ -101,7 +103,7 @@ fn closed_loop_ends(solver: SolverKind, steps: usize, limit: Duration) -> bool {
         }
         done.send(()).ok();
     });
-    finished.recv_timeout(limit).is_ok()
+    (finished.recv_timeout(limit).is_ok(), thread)
 }
 
 #[test]
@@ -124,9 +126,15 @@ fn sqp_controllers_solve_while_another_thread_holds_ipopts_lock() {
         .map(|t| t.join().unwrap());
     let sqp_solves = SOLVES.load(Ordering::Relaxed);
     // The control: an IPOPT controller cannot solve while the lock is held.
-    let ipopt = closed_loop_ends(SolverKind::Ipopt, 20, Duration::from_secs(3));
+    let (ipopt, control) = closed_loop_ends(SolverKind::Ipopt, 20, Duration::from_secs(3));
     release.send(()).unwrap();
     assert!(blocked.join().unwrap().is_optimal());
+    // Every thread ends before the test does (the control's 20 cycles, now that the lock is free).
+    control.join().unwrap();
+    let sqp = sqp.map(|(ended, thread)| {
+        thread.join().unwrap();
+        ended
+    });
     println!(
         "while IPOPT's lock was held: SQP closed loops ended {sqp:?} ({sqp_solves} solves); IPOPT's ended: {ipopt}"
     );
