@@ -84,6 +84,18 @@ def span(rows, i, digits, unit=""):
     return f"{min(values):.{digits}f}{unit}–{max(values):.{digits}f}{unit}"
 
 
+def ratio_text(a, b, digits=2):
+    """``a / b`` as "0.00×", or "–" where either is missing (a p99 of fewer than MIN_P99 samples)."""
+    r = a / b if b else math.nan
+    return "–" if math.isnan(r) else f"{r:.{digits}f}×"
+
+
+def count_span(counts):
+    """"63" or "60–63"."""
+    lo, hi = min(counts), max(counts)
+    return f"{lo}" if lo == hi else f"{lo}–{hi}"
+
+
 def met(ok):
     return "**met**" if ok else "**not met**"
 
@@ -142,7 +154,7 @@ def table3_section(t3, peer_rows):
                     return "–", "–"
                 c, o = p["casadi"], p["ours"]
                 return (f"{f2(c['median'])} / {f2(c['p99'])}",
-                        f"{c['median'] / o['median']:.2f}× / {c['p99'] / o['p99']:.2f}×")
+                        f"{c['median'] / o['median']:.2f}× / {ratio_text(c['p99'], o['p99'])}")
 
             pdc, pdr = peer_cells(pd)
             pfc, pfr = peer_cells(pf)
@@ -155,7 +167,7 @@ def table3_section(t3, peer_rows):
     for r in peer_rows:
         if r["mode"] == "decomposed":
             c, o = r["casadi"], r["ours"]
-            ratios["peer_dec"].append((r["case"], r["formulation"], r["k"], c["median"] / o["median"], c["p99"] / o["p99"]))
+            ratios["peer_dec"].append((r["case"], r["formulation"], r["k"], c["median"] / o["median"], c["p99"] / o["p99"], r["n"]))
     return "\n".join(out), ratios
 
 
@@ -276,14 +288,21 @@ def targets_section(ratios):
     pd = ratios["peer_dec"]
     if pd:
         worst_m = min(pd, key=lambda r: r[3])
-        worst_p = min(pd, key=lambda r: r[4])
-        ok = all(r[3] >= 5 and r[4] >= 5 for r in pd)
+        with_p99 = [r for r in pd if not math.isnan(r[4])]
+        if with_p99:
+            worst_p = min(with_p99, key=lambda r: r[4])
+            p99_text = (f", p99 {span(with_p99, 4, 2, '×')}; lowest p99 {worst_p[4]:.2f}× ({worst_p[0]}, "
+                        f"{worst_p[1]}, k = {worst_p[2]})")
+            worst = min(worst_m[3], worst_p[4])
+        else:
+            p99_text = f"; p99 not quoted: {count_span([r[5] for r in pd])} samples per run (< {MIN_P99})"
+            worst = worst_m[3]
+        ok = len(with_p99) == len(pd) and all(r[3] >= 5 and r[4] >= 5 for r in pd)
         out.append(
             f"| decomposed ≥ 5× faster than the CasADi peer (median and p99) | CasADi / ours: median "
-            f"{span(pd, 3, 2, '×')}, p99 {span(pd, 4, 2, '×')} "
-            f"over {len(pd)} runs (both formulations, k = 10, 20); lowest median {worst_m[3]:.2f}× ({worst_m[0]}, "
-            f"{worst_m[1]}, k = {worst_m[2]}), lowest p99 {worst_p[4]:.2f}× ({worst_p[0]}, {worst_p[1]}, k = {worst_p[2]}): "
-            f"short of 5× by a factor {5 / min(worst_m[3], worst_p[4]):.1f} at worst | {met(ok)} |"
+            f"{span(pd, 3, 2, '×')} over {len(pd)} runs (both formulations, k = 10, 20); lowest median "
+            f"{worst_m[3]:.2f}× ({worst_m[0]}, {worst_m[1]}, k = {worst_m[2]}){p99_text}: "
+            f"short of 5× by a factor {5 / worst:.1f} at worst | {met(ok)} |"
         )
     p99 = ratios["p99_dec_k10"]
     if p99:
@@ -314,6 +333,9 @@ def peer_summary(peer):
         loc = sum(r["n_local"] for r in rs)
         ratio_m = [r["casadi"]["median"] / r["ours"]["median"] for r in rs]
         ratio_p = [r["casadi"]["p99"] / r["ours"]["p99"] for r in rs]
+        ratio_p = [x for x in ratio_p if not math.isnan(x)]
+        p99_text = (f"p99 {min(ratio_p):.2f}×–{max(ratio_p):.2f}×" if ratio_p
+                    else f"p99 not quoted ({count_span([r['n'] for r in rs])} samples per run, < {MIN_P99})")
         worst_f = max(r["worst"]["model_f"] for r in rs)
         worst_g = max(r["worst"]["model_g"] for r in rs)
         lines.append(
@@ -321,7 +343,7 @@ def peer_summary(peer):
             f"{compared - prec - loc} within the direct tolerances (objective rel. 1e-6, primal 1e-5), {prec} at the same "
             f"KKT point within termination precision, {loc} at another local optimum; models agree to "
             f"{worst_f:.1e} (objective, rel.) and {worst_g:.1e} (constraints, scaled). CasADi / ours: median "
-            f"{min(ratio_m):.2f}×–{max(ratio_m):.2f}×, p99 {min(ratio_p):.2f}×–{max(ratio_p):.2f}×."
+            f"{min(ratio_m):.2f}×–{max(ratio_m):.2f}×, {p99_text}."
         )
     lines.append(f"- Mismatches (check failures): {len(peer['failures'])}.")
     for note in peer.get("local", []):

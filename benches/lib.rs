@@ -350,33 +350,11 @@ pub fn runs() -> usize {
         .unwrap_or(5)
 }
 
-/// Runs of the rows of the converged SQP on the full (paper) OCP: 1, or `BENCH_RUNS_SLOW`
-/// (at most [`runs`]). Those solves that end at the 300-iteration limit take seconds each (up
-/// to 33 s, `docs/ocp.md`), and five loops of such a row took over 10 minutes; with one loop the
-/// row has fewer than [`MIN_P99_SAMPLES`] samples and reports no p99.
-pub fn slow_runs() -> usize {
-    std::env::var("BENCH_RUNS_SLOW")
-        .ok()
-        .and_then(|s| s.parse::<usize>().ok())
-        .filter(|n| *n > 0)
-        .unwrap_or(1)
-        .min(runs())
-}
-
-/// The number of closed loops of a row: [`slow_runs`] for the converged SQP on the full
-/// (paper) OCP, [`runs`] for every other row.
-pub fn runs_for(setup: &Setup) -> usize {
-    let slow = setup.mode == ControllerMode::Full
-        && setup.formulation == Formulation::Differential
-        && setup.solver == Solver::Sqp;
-    if slow { slow_runs() } else { runs() }
-}
-
-/// [`runs_for`] closed loops of `setup` with the start offsets 0, 1, …, their samples in one
+/// [`runs`] closed loops of `setup` with the start offsets 0, 1, …, their samples in one
 /// record.
 pub fn closed_loops(setup: &Setup) -> SolveTimes {
     let mut all = SolveTimes::default();
-    for start in 0..runs_for(setup) {
+    for start in 0..runs() {
         all.extend(&closed_loop(&Setup { start, ..*setup }));
     }
     all

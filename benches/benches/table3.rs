@@ -13,7 +13,7 @@
 //! wall-clock deadline, 2.5 s at the 4 ms cycle), each with its own start offset. Every solve is
 //! one sample at its wall time, adopted or not: a failed solve is counted and marked.
 
-use nmpc_benches::{Case, Setup, Solver, closed_loops, runs, runs_for, slow_runs};
+use nmpc_benches::{Case, Setup, Solver, closed_loops, runs};
 use nmpc_ocp::{ControllerMode, Formulation};
 
 fn main() {
@@ -25,9 +25,8 @@ fn main() {
         (ControllerMode::Full, Formulation::Direct),
     ];
     println!(
-        "{} closed loops per row ({} for the converged SQP on the full (paper) OCP); every solve a sample, failed ones included; p99 from ≥ 300 samples only",
-        runs(),
-        slow_runs()
+        "{} closed loops per row; every solve a sample, failed ones included; p99 from ≥ 300 samples only",
+        runs()
     );
     println!(
         "| case | k | controller | solver | solves (failed) | mean ± σ [ms] | median [ms] | p99 [ms] | max [ms] | iterations median / max | median / decomposed (IPOPT) |"
@@ -68,7 +67,7 @@ fn main() {
                         case.name(),
                         setup.name(),
                         solver.name(),
-                        runs_for(&setup),
+                        runs(),
                         s.failed(),
                         list(s.seconds().iter().map(|x| format!("{x:e}")).collect()),
                         list(s.iterations().iter().map(u32::to_string).collect()),

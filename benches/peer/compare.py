@@ -72,6 +72,11 @@ def same(a, b, atol):
     return worst <= atol, worst
 
 
+# The fewest samples a p99 is quoted from (benches/lib.rs, MIN_P99_SAMPLES): below it the p99 is
+# the maximum or next to it, and is shown "–".
+MIN_P99 = 300
+
+
 def stats(seconds):
     s = np.sort(np.asarray(seconds, float)) * 1e3
     if len(s) == 0:
@@ -81,11 +86,16 @@ def stats(seconds):
         i = min(max(math.ceil(p * len(s)), 1), len(s)) - 1
         return float(s[i])
 
-    return dict(mean=float(s.mean()), sd=float(s.std()), median=q(0.5), p99=q(0.99), max=float(s[-1]))
+    p99 = q(0.99) if len(s) >= MIN_P99 else math.nan
+    return dict(mean=float(s.mean()), sd=float(s.std()), median=q(0.5), p99=p99, max=float(s[-1]))
+
+
+def num(x, spec=".2f", unit=""):
+    return "–" if x is None or math.isnan(x) else f"{x:{spec}}{unit}"
 
 
 def fmt(st):
-    return f"{st['mean']:.2f} ± {st['sd']:.2f} | {st['median']:.2f} | {st['p99']:.2f} | {st['max']:.2f}"
+    return f"{st['mean']:.2f} ± {st['sd']:.2f} | {st['median']:.2f} | {num(st['p99'])} | {st['max']:.2f}"
 
 
 def run_file(path, failures, precision, local, verbose):
@@ -230,20 +240,39 @@ def main():
     ap.add_argument("--out", default=None, help="also write the markdown table here")
     ap.add_argument("--json", default=None, help="also write the per-run statistics here (for ci/bench.sh)")
     ap.add_argument("-v", "--verbose", action="store_true")
+    ap.add_argument(
+        "--render",
+        default=None,
+        metavar="PEER_JSON",
+        help="solve nothing: recompute the statistics from the samples of an earlier --json file and write the tables",
+    )
     args = ap.parse_args()
-    files = sorted(glob.glob(os.path.join(args.dir, "*.json")))
-    if not files:
-        print(f"no instances in {args.dir}: run cargo bench -p nmpc-benches --bench peer_instances", file=sys.stderr)
-        return 2
-    import casadi
+    if args.render:
+        with open(args.render) as fh:
+            old = json.load(fh)
+        version, rows = old["casadi"], old["rows"]
+        failures, precision, local = old["failures"], old["precision"], old["local"]
+        for r in rows:
+            r["ours"], r["casadi"] = stats(r["ours_seconds"]), stats(r["casadi_seconds"])
+            # Their samples are not kept; they have as many as the run has instances.
+            for key in ("controller", "casadi_call"):
+                if r["n"] < MIN_P99:
+                    r[key]["p99"] = math.nan
+    else:
+        files = sorted(glob.glob(os.path.join(args.dir, "*.json")))
+        if not files:
+            print(f"no instances in {args.dir}: run cargo bench -p nmpc-benches --bench peer_instances", file=sys.stderr)
+            return 2
+        import casadi
 
-    failures, precision, local, rows = [], [], [], []
-    for path in files:
-        print(f"{os.path.basename(path)} ...", flush=True)
-        rows.append(run_file(path, failures, precision, local, args.verbose))
+        version = casadi.__version__
+        failures, precision, local, rows = [], [], [], []
+        for path in files:
+            print(f"{os.path.basename(path)} ...", flush=True)
+            rows.append(run_file(path, failures, precision, local, args.verbose))
     rows.sort(key=lambda r: (r["mode"] == "full", CASE_ORDER.get(r["case"], 9), r["formulation"] != "differential", r["k"]))
     lines = [
-        f"CasADi {casadi.__version__} (bundled IPOPT, MUMPS) vs ours (Debian IPOPT 3.11.9, MUMPS); times in ms.",
+        f"CasADi {version} (bundled IPOPT, MUMPS) vs ours (Debian IPOPT 3.11.9, MUMPS); times in ms.",
         "",
         "| OCP | case | formulation | k | solves (optimum compared) | ours: mean ± σ | median | p99 | max | "
         "CasADi: mean ± σ | median | p99 | max | CasADi / ours median, p99 | iterations ours / CasADi (median) | "
@@ -254,8 +283,8 @@ def main():
         o, c, cl = r["ours"], r["casadi"], r["controller"]
         lines.append(
             f"| {r['mode']} | {r['case']} | {r['formulation']} | {r['k']} | {r['n']} ({r['compared']}) | {fmt(o)} | {fmt(c)} | "
-            f"{c['median'] / o['median']:.1f}×, {c['p99'] / o['p99']:.1f}× | {r['it_ours']} / {r['it_casadi']} | "
-            f"{cl['median']:.2f}, {cl['p99']:.2f} |"
+            f"{c['median'] / o['median']:.1f}×, {num(c['p99'] / o['p99'], '.1f', '×')} | {r['it_ours']} / {r['it_casadi']} | "
+            f"{cl['median']:.2f}, {num(cl['p99'])} |"
         )
     lines += [
         "",
@@ -283,7 +312,7 @@ def main():
         with open(args.json, "w") as fh:
             json.dump(
                 dict(
-                    casadi=casadi.__version__,
+                    casadi=version,
                     rows=rows,
                     precision=precision,
                     local=local,
