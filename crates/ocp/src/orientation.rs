@@ -28,11 +28,12 @@
 //! its lag and its saturation close a second loop that settles into a limit cycle. Measured with
 //! the TX2-90 at `K = 20`: 158 of 300 random rest-to-rest wrist turns never settled within 8 s,
 //! `q4` and `q6` swinging ±0.2 rad at their acceleration limits (the test
-//! `integrated_loop_settles_behind_the_envelope` with the loop closed at the envelope), and the soak missed a goal by 15 mm that way (issue 17). On its
-//! own state the loop is the paper's, with its Lyapunov argument, and the envelope follows a
-//! target that comes to rest, which its tracking rule reaches without overshoot. The state is
-//! kept inside the position bounds (no wind-up against a bound the envelope holds) and is put
-//! back on the envelope's position whenever the arm is stopped or reset.
+//! `integrated_loop_settles_behind_the_envelope` with the loop closed at the envelope), and the
+//! soak missed a goal by 15 mm that way (issue 17). On its own state the loop is the paper's,
+//! with its Lyapunov argument, and the envelope follows a target that comes to rest, which its
+//! tracking rule reaches without overshoot. The state is kept inside the position bounds (no
+//! wind-up against a bound the envelope holds) and is put back on the envelope's position
+//! whenever the arm is stopped or reset.
 //!
 //! `J_rot` maps `q̇_o` to the angular velocity in `{m}`, and `ẽ` is expressed in `{m}`, so
 //! eq. (13) needs no inverse and passes through wrist singularities. The Lyapunov argument
@@ -86,11 +87,6 @@ impl WristState {
             q: *q_o,
             rate: Vector3::zeros(),
         }
-    }
-
-    /// The integrated wrist joints, rad.
-    pub fn position(&self) -> Vector3<f64> {
-        self.q
     }
 }
 
