@@ -265,6 +265,74 @@ pub fn norm_inf(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
+/// The eigen-decomposition `M = V diag(w) Vᵀ` of the symmetric `M` by cyclic Jacobi rotations,
+/// in place: `M` is overwritten (its diagonal ends as `w`, in no order), `V` (same size) receives
+/// the eigenvectors as columns, `w` the eigenvalues. Returns the number of sweeps, or `None` if
+/// the off-diagonal part was not below `1e-15 ‖M‖_F` after 50 sweeps (or not finite).
+///
+/// Why hand-written: nalgebra's `SymmetricEigen` allocates its tridiagonal form and its results
+/// for a `DMatrix`, and the SQP regularises Hessian blocks inside a solve, which allocates nothing.
+/// At the stage sizes here (n ≤ 25) Jacobi converges quadratically in 5–8 sweeps; acados
+/// regularises its stage blocks with a Jacobi routine of its own for the same reason.
+pub fn sym_eigen_jacobi(m: &mut DMatrix<f64>, v: &mut DMatrix<f64>, w: &mut [f64]) -> Option<usize> {
+    let n = m.nrows();
+    debug_assert!(m.ncols() == n && v.nrows() == n && v.ncols() == n && w.len() >= n);
+    v.fill(0.0);
+    v.fill_diagonal(1.0);
+    let total: f64 = m.iter().map(|x| x * x).sum();
+    let mut sweeps = 0;
+    let converged = loop {
+        let off: f64 = (0..n)
+            .flat_map(|j| (0..j).map(move |i| (i, j)))
+            .map(|(i, j)| m[(i, j)] * m[(i, j)])
+            .sum();
+        if !off.is_finite() {
+            break false;
+        }
+        if off <= 1e-30 * total || off == 0.0 {
+            break true;
+        }
+        if sweeps == 50 {
+            break false;
+        }
+        sweeps += 1;
+        for q in 1..n {
+            for p in 0..q {
+                let apq = m[(p, q)];
+                if apq == 0.0 {
+                    continue;
+                }
+                // The rotation in the (p, q) plane that zeroes M[p, q].
+                let theta = (m[(q, q)] - m[(p, p)]) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + theta.hypot(1.0));
+                let c = 1.0 / t.hypot(1.0);
+                let s = t * c;
+                for k in 0..n {
+                    let (mkp, mkq) = (m[(k, p)], m[(k, q)]);
+                    m[(k, p)] = c * mkp - s * mkq;
+                    m[(k, q)] = s * mkp + c * mkq;
+                }
+                for k in 0..n {
+                    let (mpk, mqk) = (m[(p, k)], m[(q, k)]);
+                    m[(p, k)] = c * mpk - s * mqk;
+                    m[(q, k)] = s * mpk + c * mqk;
+                }
+                m[(p, q)] = 0.0;
+                m[(q, p)] = 0.0;
+                for k in 0..n {
+                    let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
+                    v[(k, p)] = c * vkp - s * vkq;
+                    v[(k, q)] = s * vkp + c * vkq;
+                }
+            }
+        }
+    };
+    for (i, wi) in w.iter_mut().take(n).enumerate() {
+        *wi = m[(i, i)];
+    }
+    converged.then_some(sweeps)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -272,6 +340,38 @@ mod tests {
     fn spd(n: usize, seed: u64) -> DMatrix<f64> {
         let g = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 13 + seed as usize) % 11) as f64 - 5.0);
         &g * g.transpose() + DMatrix::identity(n, n) * (n as f64)
+    }
+
+    #[test]
+    fn jacobi_eigen_matches_nalgebra() {
+        for (n, seed) in [(1, 1), (2, 2), (7, 3), (20, 4), (25, 5)] {
+            // An indefinite symmetric matrix.
+            let b = spd(n, seed) - DMatrix::identity(n, n) * (n as f64);
+            let mut m = b.clone();
+            let mut v = DMatrix::zeros(n, n);
+            let mut w = vec![0.0; n];
+            let sweeps = sym_eigen_jacobi(&mut m, &mut v, &mut w).expect("converges");
+            assert!(sweeps <= 12, "n {n}: {sweeps} sweeps");
+            let back = &v * DMatrix::from_diagonal(&DVector::from_column_slice(&w)) * v.transpose();
+            assert!((&back - &b).amax() < 1e-10 * b.amax().max(1.0), "n {n}: V W Vᵀ ≠ M");
+            assert!((v.transpose() * &v - DMatrix::identity(n, n)).amax() < 1e-12);
+            let mut want: Vec<f64> = nalgebra::SymmetricEigen::new(b.clone())
+                .eigenvalues
+                .iter()
+                .copied()
+                .collect();
+            let mut got = w.clone();
+            want.sort_by(f64::total_cmp);
+            got.sort_by(f64::total_cmp);
+            for (g, e) in got.iter().zip(&want) {
+                assert!(
+                    (g - e).abs() < 1e-10 * b.amax().max(1.0),
+                    "n {n}: eigenvalue {g} against {e}"
+                );
+            }
+        }
+        let mut nan = DMatrix::from_element(3, 3, f64::NAN);
+        assert!(sym_eigen_jacobi(&mut nan, &mut DMatrix::zeros(3, 3), &mut [0.0; 3]).is_none());
     }
 
     #[test]
