@@ -32,7 +32,7 @@ use nmpc_kinematics::Robot;
 use nmpc_ocp::ipopt::Nlp;
 use nmpc_ocp::{
     Controller, ControllerMode, ControllerSettings, DynController, Formulation, HorizonOcp, Nmpc, OcpSettings,
-    SolverKind, SqpMode, flags,
+    SolverKind, SqpHessian, SqpMode, flags,
 };
 
 /// The three cases of the paper's Table 3, on the paper's motion.
@@ -179,6 +179,9 @@ pub enum Solver {
     Sqp,
     /// The SQP backend's real-time iteration (`solver = "sqp"`, `mode = "rti"`).
     SqpRti,
+    /// The converged SQP with the stage-wise projected Hessian (`hessian = "projected"`); not in
+    /// Table 3's [`Solver::ALL`].
+    SqpProjected,
 }
 
 impl Solver {
@@ -191,6 +194,7 @@ impl Solver {
             Solver::Ipopt => "IPOPT",
             Solver::Sqp => "SQP",
             Solver::SqpRti => "SQP (RTI)",
+            Solver::SqpProjected => "SQP (projected)",
         }
     }
 
@@ -199,7 +203,11 @@ impl Solver {
             Solver::Ipopt => (SolverKind::Ipopt, SqpMode::Converged),
             Solver::Sqp => (SolverKind::Sqp, SqpMode::Converged),
             Solver::SqpRti => (SolverKind::Sqp, SqpMode::Rti),
+            Solver::SqpProjected => (SolverKind::Sqp, SqpMode::Converged),
         };
+        if self == Solver::SqpProjected {
+            ocp.sqp.hessian = SqpHessian::Projected;
+        }
     }
 }
 

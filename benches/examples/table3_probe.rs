@@ -1,17 +1,19 @@
 //! Diagnostics: one closed loop of a Table 3 row with the SQP's iteration trace in a time window.
 //!
-//! `cargo run --release -p nmpc-benches --example table3_probe -- CASE K MODE START [T_FROM T_TO]`
+//! `cargo run --release -p nmpc-benches --example table3_probe -- [--projected] CASE K MODE START [T_FROM T_TO]`
 //!
 //! CASE: `none`, `one`, `band`; MODE: `decomposed`, `direct`, `full`, `full-direct`; START: the
 //! run's start offset (`Setup::start`). Prints every solve; traces SQP iterations of the solves
-//! from `T_FROM` to `T_TO` (s; default none) on stderr.
+//! from `T_FROM` to `T_TO` (s; default none) on stderr. `--projected`: `hessian = "projected"`.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use nmpc_benches::{Case, Setup, Solver, any_controller};
 use nmpc_ocp::{ControllerMode, Formulation, flags};
 
 fn main() {
-    let a: Vec<String> = std::env::args().skip(1).collect();
+    let all: Vec<String> = std::env::args().skip(1).collect();
+    let projected = all.iter().any(|a| a == "--projected");
+    let a: Vec<String> = all.into_iter().filter(|a| a != "--projected").collect();
     let case = match a[0].as_str() {
         "none" => Case::NoObstacle,
         "one" => Case::OneObstacle,
@@ -29,7 +31,11 @@ fn main() {
     let to: f64 = a.get(5).map_or(f64::INFINITY, |s| s.parse().unwrap());
     let setup = Setup {
         start,
-        ..Setup::table3(case, mode, formulation, k).with_solver(Solver::Sqp)
+        ..Setup::table3(case, mode, formulation, k).with_solver(if projected {
+            Solver::SqpProjected
+        } else {
+            Solver::Sqp
+        })
     };
     let (mut c, mut q) = any_controller(&setup);
     let h = c.settings().cycle;

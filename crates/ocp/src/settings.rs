@@ -44,9 +44,16 @@ pub enum SqpMode {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SqpHessian {
-    /// The exact Hessian of the Lagrangian, with the inertia correction (the default).
+    /// The exact Hessian of the Lagrangian; where its QP is not strictly convex, the cost's, then
+    /// the cost's with the inertia correction (the default).
     #[default]
     Exact,
+    /// The exact Hessian, regularised stage by stage: where its QP is not strictly convex, or
+    /// its step is cut short by the line search with negative curvature along it, the stage
+    /// blocks with a negative eigenvalue are projected (acados' `PROJECT`); then as `Exact`.
+    /// Fewer solves at the iteration limit on the decomposed OCP, more on the full (paper) OCP
+    /// (`docs/ocp.md`, "The Hessian's regularisation").
+    Projected,
     /// The cost's Hessian only, without the rows' curvature: Gauss–Newton for the differential
     /// formulation, whose cost is quadratic in the variables.
     Cost,

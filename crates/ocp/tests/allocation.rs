@@ -13,7 +13,7 @@ mod counting;
 
 use common::*;
 use nalgebra::Vector3;
-use nmpc_ocp::{Formulation, FullProblem, Problem, SolverKind};
+use nmpc_ocp::{Formulation, FullProblem, Problem, SolverKind, SqpHessian};
 
 /// The paper's motion with one sphere near the path (slack rows in the OCP): warm-up for 0.2 s,
 /// then every step counted until `until`.
@@ -22,17 +22,28 @@ fn run<O: Ocp>(formulation: Formulation, until: f64, min_solves: usize) {
 }
 
 fn run_with<O: Ocp>(solver: SolverKind, formulation: Formulation, until: f64, min_solves: usize) {
+    run_hessian::<O>(solver, SqpHessian::Exact, formulation, until, min_solves);
+}
+
+fn run_hessian<O: Ocp>(
+    solver: SolverKind,
+    hessian: SqpHessian,
+    formulation: Formulation,
+    until: f64,
+    min_solves: usize,
+) {
     counting::assert_counter_works();
 
     let mut settings = deterministic();
     settings.ocp.formulation = formulation;
     settings.ocp.solver = solver;
+    settings.ocp.sqp.hessian = hessian;
     let (mut c, q0) = paper_controller_of::<O>(settings, -0.405);
     let robot = c.robot().clone();
     let p = c.reference().wrist_point(&robot, 1.25);
     let center = p + Vector3::new(p.x, p.y, 0.0).normalize() * 0.05;
     c.set_obstacles(0.0, &[(center, Vector3::zeros(), 0.05)]).unwrap();
-    let label = format!("{} ({formulation:?}, {solver:?})", O::NAME);
+    let label = format!("{} ({formulation:?}, {solver:?}, {hessian:?})", O::NAME);
     let h = c.settings().cycle;
     let mut q = q0;
     let (mut solves, mut counted) = (0, 0);
@@ -80,4 +91,25 @@ fn sqp_steps_and_solves_make_no_rust_allocation_after_warm_up() {
 #[test]
 fn sqp_full_steps_and_solves_make_no_rust_allocation_after_warm_up() {
     run_with::<FullProblem>(SolverKind::Sqp, Formulation::Direct, 2.0, 40);
+}
+
+/// The stage-wise projection of the Hessian (`hessian = "projected"`) allocates nothing either:
+/// its memory is sized with the QP's, and the scene makes it project (counted).
+#[test]
+fn sqp_projected_hessian_makes_no_rust_allocation_after_warm_up() {
+    let before = nmpc_ocp::sqp::projected_qps();
+    run_hessian::<Problem>(
+        SolverKind::Sqp,
+        SqpHessian::Projected,
+        Formulation::Differential,
+        2.5,
+        50,
+    );
+    run_hessian::<Problem>(SolverKind::Sqp, SqpHessian::Projected, Formulation::Direct, 2.5, 50);
+    let projected = nmpc_ocp::sqp::projected_qps() - before;
+    println!("QPs with a projected Hessian: {projected}");
+    assert!(
+        projected > 0,
+        "the scene never projected the Hessian: the test would prove nothing"
+    );
 }

@@ -5,10 +5,12 @@
 //!   ([`crate::ipopt::Nlp`]: the exact gradient, Jacobian and Lagrangian Hessian), and puts every
 //!   entry into its stage ([`staging`]). Nothing of the OCP is implemented twice.
 //! * **One iteration.** At `x̄` with multipliers `λ̄`: the QP of the step (the Lagrangian Hessian
-//!   at `(x̄, λ̄)`, or only the cost's, [`SqpHessian`]), solved by the Riccati interior point; if
-//!   the QP is not strictly convex, a multiple of the identity, growing tenfold from
-//!   `1e-8`, is added to every stage's Hessian (the inertia correction of IPOPT, stage by stage
-//!   in one go) and the QP solved again.
+//!   at `(x̄, λ̄)`, or only the cost's, [`SqpHessian`]), solved by the Riccati interior point.
+//!   When the exact Hessian's QP is not strictly convex, it is solved again with the cost's
+//!   Hessian, then the cost's plus a multiple of the identity growing tenfold from `1e-8` (the
+//!   inertia correction of IPOPT, stage by stage in one go). With `hessian = "projected"` the
+//!   indefinite stage blocks of the exact Hessian are projected first ([`regularize`]), there
+//!   and where the line search cuts an exact step with negative curvature (`dᵀHd < 0`) short.
 //! * **Globalisation** (`converged`): a backtracking line search on the exact L1 merit function
 //!   `f + ν Σ_r viol_r`, with `ν` kept above the largest row multiplier; the multipliers move by
 //!   the same step. `rti` takes the full step of one QP.
@@ -20,6 +22,7 @@
 //!   variables first changes (a warm-up); a solve allocates nothing, takes no lock, and checks
 //!   its deadline before every iteration and inside the QP.
 
+mod regularize;
 pub mod staging;
 
 use crate::error::Result;
@@ -28,6 +31,7 @@ use crate::ipopt::{Nlp, Point, SolveReport, SolveStatus};
 use crate::problem::Layout;
 use crate::settings::{OcpSettings, SqpHessian, SqpMode};
 use nmpc_qp::{OcpQp, Settings as QpSettings, Solution, Status as QpStatus, Workspace};
+use regularize::Regularizer;
 use staging::{Home, Staging};
 use std::time::Instant;
 
@@ -64,6 +68,16 @@ fn tracing() -> bool {
     TRACE.load(std::sync::atomic::Ordering::Relaxed)
 }
 
+/// QPs solved with a projected Hessian ([`regularize`]), by every solver of the process.
+static PROJECTED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// How many QPs every SQP solver of the process has solved with a projected Hessian
+/// (`hessian = "projected"`; diagnostics and tests: a relaxed atomic counter, no lock).
+#[doc(hidden)]
+pub fn projected_qps() -> usize {
+    PROJECTED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 /// Armijo's constant of the line search.
 const ARMIJO: f64 = 1e-4;
 /// The shortest step the line search tries before it takes the step anyway.
@@ -77,6 +91,10 @@ const COMPL_INF_TOL: f64 = 1e-4;
 /// Inertia correction: first and largest multiple of the identity.
 const DELTA_FIRST: f64 = 1e-8;
 const DELTA_MAX: f64 = 1e4;
+/// An exact Hessian's step that the line search cuts below `RETRY_BELOW` and along which
+/// `dᵀHd < −CURVATURE_MIN dᵀd` is made again with the Hessian projected ([`regularize`]).
+const RETRY_BELOW: f64 = 0.1;
+const CURVATURE_MIN: f64 = 1e-8;
 
 /// The QP of one pattern of fixed variables and its memory.
 struct QpParts {
@@ -84,6 +102,7 @@ struct QpParts {
     qp: OcpQp,
     ws: Workspace,
     sol: Solution,
+    regularizer: Regularizer,
 }
 
 /// Values of the NLP at one point.
@@ -119,6 +138,8 @@ pub struct SqpSolver<O> {
     lagrangian: Vec<f64>,
     jac_rows: Vec<usize>,
     jac_cols: Vec<usize>,
+    hess_rows: Vec<usize>,
+    hess_cols: Vec<usize>,
     parts: Option<QpParts>,
     /// The merit function's penalty, kept across solves of one instance.
     nu: f64,
@@ -158,6 +179,9 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         let mut rows = vec![0i32; sizes.jacobian_nonzeros];
         let mut cols = vec![0i32; sizes.jacobian_nonzeros];
         ocp.jacobian_structure(&mut rows, &mut cols);
+        let mut h_rows = vec![0i32; sizes.hessian_nonzeros];
+        let mut h_cols = vec![0i32; sizes.hessian_nonzeros];
+        ocp.hessian_structure(&mut h_rows, &mut h_cols);
         let to_usize = |v: &i32| usize::try_from(*v).unwrap_or(0);
         let point = || Point {
             x: vec![0.0; n],
@@ -192,6 +216,8 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             lagrangian: vec![0.0; n],
             jac_rows: rows.iter().map(to_usize).collect(),
             jac_cols: cols.iter().map(to_usize).collect(),
+            hess_rows: h_rows.iter().map(to_usize).collect(),
+            hess_cols: h_cols.iter().map(to_usize).collect(),
             parts: None,
             nu: 0.0,
             qp_iterations: 0,
@@ -214,7 +240,14 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         let ws = Workspace::new(staging.dims(), self.qp_settings.clone())
             .unwrap_or_else(|e| unreachable!("QP settings validated when built: {e}"));
         let sol = Solution::new(staging.dims());
-        self.parts = Some(QpParts { staging, qp, ws, sol });
+        let regularizer = Regularizer::new(staging.dims());
+        self.parts = Some(QpParts {
+            staging,
+            qp,
+            ws,
+            sol,
+            regularizer,
+        });
     }
 
     fn evaluate(ocp: &mut O, x: &[f64], out: &mut Eval) {
@@ -345,11 +378,60 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         }
     }
 
+    /// `dxᵀ H dx` with the Hessian `hess` (lower triangle in the NLP's pattern).
+    fn curvature(&self) -> f64 {
+        let d = &self.dx;
+        self.hess
+            .iter()
+            .zip(self.hess_rows.iter().zip(&self.hess_cols))
+            .map(|(h, (&i, &j))| if i == j { h * d[i] * d[i] } else { 2.0 * h * d[i] * d[j] })
+            .sum()
+    }
+
     /// One SQP iteration from the current point: the QP, the line search, the new point.
     fn step(&mut self, deadline: Option<Instant>) -> std::result::Result<(), SolveStatus> {
-        // The Hessian: the exact one first (if asked for), then the cost's, then the cost's with
-        // a growing multiple of the identity, until the QP is strictly convex.
-        let mut exact = self.hessian == SqpHessian::Exact;
+        let exact = self.solve_qp(deadline, false)?;
+        let mut alpha = self.line_search();
+        // The exact Hessian's step, cut short by the line search, along which the Lagrangian
+        // curves down: the QP was not convex on the step's subspace (the interior point's
+        // Riccati test sees the rows' barrier terms too, so such a QP can pass it). The step is
+        // made again with the indefinite stage blocks projected ([`regularize`]). A step that
+        // is taken whole is kept whatever its curvature: the full (paper) OCP's steps curve down
+        // at every iteration and converge (`docs/ocp.md`, "The Hessian's regularisation").
+        if exact
+            && self.hessian == SqpHessian::Projected
+            && alpha < RETRY_BELOW
+            && self.curvature() < -CURVATURE_MIN * self.dx.iter().map(|d| d * d).sum::<f64>()
+        {
+            if tracing() {
+                eprintln!("    alpha {alpha:.2e} with negative curvature along the step: projected");
+            }
+            self.solve_qp(deadline, true)?;
+            alpha = self.line_search();
+        }
+        if tracing() {
+            let step = self.dx.iter().fold(0.0f64, |a, d| a.max(d.abs()));
+            eprintln!("    alpha {alpha:.2e} |dx| {step:.2e}");
+        }
+        // The new point: the primal step of the line search, and the QP's multipliers (the full
+        // dual step: they belong to the new linearisation, whatever the primal step length).
+        std::mem::swap(&mut self.point.x, &mut self.trial_x);
+        std::mem::swap(&mut self.at, &mut self.trial);
+        self.point.lambda.copy_from_slice(&self.qp_point.lambda);
+        self.point.z_l.copy_from_slice(&self.qp_point.z_l);
+        self.point.z_u.copy_from_slice(&self.qp_point.z_u);
+        self.ocp.jacobian_values(&self.point.x, &mut self.jac);
+        Ok(())
+    }
+
+    /// The QP of the step, solved into `dx` and `qp_point` (module docs, "One iteration"):
+    /// with the exact Hessian if asked for (projected from the start if `project`), falling back
+    /// to the projected, then to the cost's Hessian, then to the cost's plus `δI`, until the QP
+    /// is strictly convex. Returns whether the step is the exact, unprojected Hessian's, whose
+    /// values are then in `hess`.
+    fn solve_qp(&mut self, deadline: Option<Instant>, project: bool) -> std::result::Result<bool, SolveStatus> {
+        let mut exact = self.hessian != SqpHessian::Cost;
+        let mut project = project;
         let mut delta = 0.0;
         loop {
             if exact {
@@ -374,61 +456,60 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                 &self.hess,
                 delta,
             );
+            if exact && project {
+                match parts.regularizer.project(&mut parts.qp) {
+                    Some(changed) if changed > 0 => {}
+                    // Every block is semidefinite already (the QP failed for another reason), or
+                    // one is not finite: the cost's Hessian next.
+                    _ => {
+                        exact = false;
+                        continue;
+                    }
+                }
+            }
             let status = nmpc_qp::solve_until(&mut parts.ws, &parts.qp, &mut parts.sol, deadline);
             self.qp_iterations += parts.ws.info().iterations;
+            let info = parts.ws.info();
+            if tracing() {
+                eprintln!(
+                    "    qp {status:?} its {} exact {exact} project {project} delta {delta:.1e} res {:.1e} {:.1e} {:.1e} mu {:.1e} {:.0} us",
+                    info.iterations,
+                    info.res_stat,
+                    info.res_eq,
+                    info.res_ineq,
+                    info.mu,
+                    info.solve_time.as_secs_f64() * 1e6
+                );
+            }
             match status {
-                QpStatus::Solved => break,
+                QpStatus::Solved => {
+                    if exact && project {
+                        PROJECTED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    }
+                    parts.staging.read(&parts.sol, &mut self.dx, &mut self.qp_point);
+                    return Ok(exact && !project);
+                }
                 QpStatus::NotPositiveDefinite | QpStatus::NumericalTrouble | QpStatus::MaxIterations
                     if exact || delta < DELTA_MAX =>
                 {
-                    if tracing() {
-                        let info = parts.ws.info();
-                        eprintln!(
-                            "    qp {status:?} its {} exact {exact} delta {delta:.1e} res {:.1e} {:.1e} {:.1e} mu {:.1e}",
-                            info.iterations, info.res_stat, info.res_eq, info.res_ineq, info.mu
-                        );
-                    }
-                    if exact {
+                    if exact && !project && self.hessian == SqpHessian::Projected {
+                        project = true;
+                    } else if exact {
                         exact = false;
                     } else {
                         delta = if delta == 0.0 { DELTA_FIRST } else { delta * 10.0 };
                     }
                 }
                 QpStatus::DeadlineHit => return Err(SolveStatus::DeadlineHit),
-                status => {
-                    if tracing() {
-                        let info = parts.ws.info();
-                        eprintln!(
-                            "    qp {status:?} its {} exact {exact} delta {delta:.1e} res {:.1e} {:.1e} {:.1e} mu {:.1e}",
-                            info.iterations, info.res_stat, info.res_eq, info.res_ineq, info.mu
-                        );
-                    }
-                    return Err(if status == QpStatus::PrimalInfeasible {
-                        SolveStatus::Infeasible
-                    } else {
-                        SolveStatus::Failed
-                    });
-                }
+                QpStatus::PrimalInfeasible => return Err(SolveStatus::Infeasible),
+                _ => return Err(SolveStatus::Failed),
             }
         }
-        let Some(parts) = self.parts.as_mut() else {
-            return Err(SolveStatus::Failed);
-        };
-        if tracing() {
-            let info = parts.ws.info();
-            eprintln!(
-                "    qp {:?} its {} exact {exact} delta {delta:.1e} res {:.1e} {:.1e} {:.1e} mu {:.1e} {:.0} us",
-                info.status,
-                info.iterations,
-                info.res_stat,
-                info.res_eq,
-                info.res_ineq,
-                info.mu,
-                info.solve_time.as_secs_f64() * 1e6
-            );
-        }
-        parts.staging.read(&parts.sol, &mut self.dx, &mut self.qp_point);
+    }
 
+    /// The backtracking line search on the L1 merit function along `dx` (module docs); leaves
+    /// the point it accepts in `trial_x`, `trial`, and returns its step length.
+    fn line_search(&mut self) -> f64 {
         // The penalty of the merit function exceeds every row multiplier.
         let largest = self.qp_point.lambda.iter().fold(0.0f64, |a, l| a.max(l.abs()));
         self.nu = self.nu.max(1.1 * largest + 1e-6);
@@ -443,7 +524,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             }
             Self::evaluate(&mut self.ocp, &self.trial_x, &mut self.trial);
             if self.mode == SqpMode::Rti {
-                break;
+                return alpha;
             }
             let trial_merit = self.trial.f + self.nu * self.violation(&self.trial.g);
             // A slope at the rounding level of the merit (the QP's own residuals) is no descent
@@ -455,23 +536,13 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             // Hessian `slope ≤ -dᵀHd`, so a step this flat is also this short in the model.
             let noise = (1e-12 * merit.abs()).max(10.0 * f64::EPSILON);
             if trial_merit <= merit + ARMIJO * alpha * slope.min(0.0) || slope >= -noise || alpha <= MIN_STEP {
-                break;
+                if tracing() {
+                    eprintln!("    line search: alpha {alpha:.2e} slope {slope:.2e} merit {merit:.6e}");
+                }
+                return alpha;
             }
             alpha *= 0.5;
         }
-        if tracing() {
-            let step = self.dx.iter().fold(0.0f64, |a, d| a.max(d.abs()));
-            eprintln!("    alpha {alpha:.2e} |dx| {step:.2e} slope {slope:.2e} merit {merit:.6e}");
-        }
-        // The new point: the primal step of the line search, and the QP's multipliers (the full
-        // dual step: they belong to the new linearisation, whatever the primal step length).
-        std::mem::swap(&mut self.point.x, &mut self.trial_x);
-        std::mem::swap(&mut self.at, &mut self.trial);
-        self.point.lambda.copy_from_slice(&self.qp_point.lambda);
-        self.point.z_l.copy_from_slice(&self.qp_point.z_l);
-        self.point.z_u.copy_from_slice(&self.qp_point.z_u);
-        self.ocp.jacobian_values(&self.point.x, &mut self.jac);
-        Ok(())
     }
 }
 

@@ -1,0 +1,53 @@
+//! The converged SQP on Table 3's instances where it once ended at its 300-iteration limit
+//! (issue 15): the same set-up as `benches/table3.rs` and `examples/table3_probe.rs`.
+#![allow(clippy::unwrap_used)]
+
+use nmpc_benches::{Case, Setup, Solver, any_controller};
+use nmpc_ocp::{ControllerMode, Formulation, flags};
+
+/// Runs one closed loop of `setup` up to `until` (s) and returns the most SQP iterations of a
+/// solve and its time; panics on a solve that is not adopted.
+fn most_iterations(setup: &Setup, until: f64) -> (u32, f64) {
+    let (mut c, mut q) = any_controller(setup);
+    let h = c.settings().cycle;
+    let not_adopted = flags::SOLVER_FAILED | flags::INFEASIBLE | flags::DEADLINE_HIT;
+    let mut worst = (0, 0.0);
+    for i in 0..=(until / h).round() as usize {
+        let t = i as f64 * h;
+        let (cmd, info) = c.step(t, &q).unwrap();
+        assert!(
+            info.flags & not_adopted == 0,
+            "t = {t:.3}: not adopted after {} iterations (flags {:#x})",
+            info.iterations,
+            info.flags
+        );
+        if info.solved && info.iterations > worst.0 {
+            worst = (info.iterations, t);
+        }
+        q = cmd;
+    }
+    worst
+}
+
+/// Obstacle + band, decomposed (direct), k = 20, the run started 32 ms late: the solve at
+/// t = 1.2 s ended at the limit when the exact Hessian's QP passed the Riccati test with
+/// negative curvature along its step (steps of 1.1–1.6 cut to 1e-3 by the line search, dual
+/// error stuck at 1e2). With `hessian = "projected"` the step is made again with the stage-wise
+/// projected Hessian, and no solve of the run takes more than 39 iterations (`docs/ocp.md`, "The
+/// Hessian's regularisation"). The default (`"exact"`) still ends that solve at the limit.
+#[test]
+fn negative_curvature_along_the_step_projects_the_hessian() {
+    let setup = Setup {
+        start: 4,
+        ..Setup::table3(
+            Case::ObstacleAndBand,
+            ControllerMode::Decomposed,
+            Formulation::Direct,
+            20,
+        )
+        .with_solver(Solver::SqpProjected)
+    };
+    let (iterations, t) = most_iterations(&setup, 1.21);
+    println!("most SQP iterations: {iterations} (t = {t:.3})");
+    assert!(iterations <= 60, "{iterations} SQP iterations at t = {t:.3}");
+}
