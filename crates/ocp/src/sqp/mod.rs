@@ -9,8 +9,9 @@
 //!   When the exact Hessian's QP is not strictly convex, it is solved again with the cost's
 //!   Hessian, then the cost's plus a multiple of the identity growing tenfold from `1e-8` (the
 //!   inertia correction of IPOPT, stage by stage in one go). With `hessian = "projected"` the
-//!   indefinite stage blocks of the exact Hessian are projected first ([`regularize`]), there
-//!   and where the line search cuts an exact step with negative curvature (`dᵀHd < 0`) short.
+//!   indefinite stage blocks of the exact Hessian are projected first (the private module
+//!   `regularize`), there and where the line search cuts an exact step with negative curvature
+//!   (`dᵀHd < 0`) short.
 //! * **Globalisation** (`converged`): a backtracking line search on the exact L1 merit function
 //!   `f + ν Σ_r viol_r`, with `ν` kept above the largest row multiplier; the multipliers move by
 //!   the same step. `rti` takes the full step of one QP.

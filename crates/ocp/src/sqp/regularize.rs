@@ -95,7 +95,7 @@ impl Regularizer {
                 }
             }
             wk.h.fill(0.0);
-            linalg::gemm_nn_lower_add(&wk.scaled, &transpose_into(&wk.v, &mut wk.chol), &mut wk.h);
+            linalg::gemm_nn_lower_add(&wk.scaled, transpose_into(&wk.v, &mut wk.chol), &mut wk.h);
             for j in 0..n {
                 for i in j..n {
                     let hij = wk.h[(i, j)];
