@@ -80,7 +80,9 @@ def f1(x):
 
 def span(rows, i, digits, unit=""):
     """The range of column ``i`` of ``rows``, "lo–hi" with ``digits`` decimals, each with ``unit``."""
-    values = [r[i] for r in rows]
+    values = [r[i] for r in rows if not math.isnan(r[i])]
+    if not values:
+        return "–"
     return f"{min(values):.{digits}f}{unit}–{max(values):.{digits}f}{unit}"
 
 
@@ -88,6 +90,12 @@ def ratio_text(a, b, digits=2):
     """``a / b`` as "0.00×", or "–" where either is missing (a p99 of fewer than MIN_P99 samples)."""
     r = a / b if b else math.nan
     return "–" if math.isnan(r) else f"{r:.{digits}f}×"
+
+
+def nanmax(values):
+    """The largest of ``values``, NaN if any is NaN (a p99 not quoted: a target on it is not met)."""
+    values = list(values)
+    return math.nan if any(math.isnan(v) for v in values) else max(values)
 
 
 def count_span(counts):
@@ -161,8 +169,8 @@ def table3_section(t3, peer_rows):
             paper = PAPER.get((case, k), ("–", "–"))
             out.append(
                 f"| {case} | {k} | {paper[0]} / {paper[1]} | {mp(s[DEC])} | {mp(s[DEC_DIRECT])} | {mp(s[FULL_PAPER])} | "
-                f"{mp(s[FULL_DIRECT])} | {'–' if not rp else f'{rp[0]:.1f} / {rp[1]:.1f}'} | "
-                f"{'–' if not rd else f'{rd[0]:.1f} / {rd[1]:.1f}'} | {pdc} | {pdr} | {pfc} | {pfr} |"
+                f"{mp(s[FULL_DIRECT])} | {'–' if not rp else f'{f1(rp[0])} / {f1(rp[1])}'} | "
+                f"{'–' if not rd else f'{f1(rd[0])} / {f1(rd[1])}'} | {pdc} | {pdr} | {pfc} | {pfr} |"
             )
     for r in peer_rows:
         if r["mode"] == "decomposed":
@@ -238,20 +246,19 @@ def sqp_section(t3):
     dec10 = [(case, get(case, 10, DEC, SQP)) for case in CASES if get(case, 10, DEC, SQP)]
     if dec10:
         med = max(x["median"] for _, x in dec10)
-        p99s = [x["p99"] for _, x in dec10]
-        p99 = max(p99s)
+        p99 = nanmax(x["p99"] for _, x in dec10)
         cells = ", ".join(f"{case} {f3(x['median'])} / {f3(x['p99'])}" for case, x in dec10)
         t.append(f"| decomposed (differential), SQP, k = 10: median ≤ 0.5 ms and p99 ≤ 2 ms, every case | "
                  f"median / p99 [ms]: {cells} | {met(med <= 0.5 and not math.isnan(p99) and p99 <= 2.0)} |")
     dec20 = [(case, get(case, 20, DEC, SQP)) for case in CASES if get(case, 20, DEC, SQP)]
     if dec20:
-        p99 = max(x["p99"] for _, x in dec20)
+        p99 = nanmax(x["p99"] for _, x in dec20)
         cells = ", ".join(f"{case} {f3(x['p99'])}" for case, x in dec20)
         t.append(f"| decomposed (differential), SQP, k = 20: p99 ≤ 3 ms | p99 [ms]: {cells} | "
                  f"{met(not math.isnan(p99) and p99 <= 3.0)} |")
     rti = [(case, k, get(case, k, DEC, RTI)) for case in CASES for k in (10, 20) if get(case, k, DEC, RTI)]
     if rti:
-        p99 = max(x["p99"] for _, _, x in rti)
+        p99 = nanmax(x["p99"] for _, _, x in rti)
         cells = ", ".join(f"{case} k={k} {f3(x['p99'])}" for case, k, x in rti)
         t.append(f"| decomposed (differential), RTI: p99 ≤ 0.3 ms per control horizon | p99 [ms]: {cells} | "
                  f"{met(not math.isnan(p99) and p99 <= 0.3)} |")
@@ -278,7 +285,7 @@ def targets_section(ratios):
     fp = ratios["full_paper"]
     if fp:
         lo_m = min(fp, key=lambda r: r[2])
-        lo_p = min(fp, key=lambda r: r[3])
+        lo_p = min(fp, key=lambda r: math.inf if math.isnan(r[3]) else r[3])
         ok = all(r[2] >= 5 and r[3] >= 5 for r in fp)
         out.append(
             f"| full (paper) / decomposed ≥ 5 | median ratio {span(fp, 2, 1)} "

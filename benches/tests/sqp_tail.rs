@@ -29,12 +29,11 @@ fn most_iterations(setup: &Setup, until: f64) -> (u32, f64) {
     worst
 }
 
-/// Obstacle + band, decomposed (direct), k = 20, the run started 32 ms late: the solve at
-/// t = 1.2 s ended at the limit when the exact Hessian's QP passed the Riccati test with
-/// negative curvature along its step (steps of 1.1–1.6 cut to 1e-3 by the line search, dual
-/// error stuck at 1e2). With `hessian = "projected"` the step is made again with the stage-wise
-/// projected Hessian, and no solve of the run takes more than 39 iterations (`docs/ocp.md`, "The
-/// Hessian's regularisation"). The default (`"exact"`) still ends that solve at the limit.
+/// Obstacle + band, decomposed (direct), k = 20, the run started 32 ms late: with the default
+/// `hessian = "exact"` the solve at t = 1.2 s ends at the 300-iteration limit (checked: this test
+/// fails so, and with the curvature test of `"projected"` switched off). With `"projected"` no
+/// solve of the run takes more than 39 iterations (`docs/ocp.md`, "The Hessian's
+/// regularisation", where a solve of this kind is traced).
 #[test]
 fn negative_curvature_along_the_step_projects_the_hessian() {
     let setup = Setup {

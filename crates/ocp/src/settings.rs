@@ -49,8 +49,8 @@ pub enum SqpHessian {
     #[default]
     Exact,
     /// The exact Hessian, regularised stage by stage: where its QP is not strictly convex, or
-    /// its step is cut short by the line search with negative curvature along it, the stage
-    /// blocks with a negative eigenvalue are projected (acados' `PROJECT`); then as `Exact`.
+    /// the line search cuts its step below `α = 0.1` with `dᵀHd < −1e-8 dᵀd` along it, the stage
+    /// blocks with an eigenvalue below `−ε` are projected (acados' `PROJECT`); then as `Exact`.
     /// Fewer solves at the iteration limit on the decomposed OCP, more on the full (paper) OCP
     /// (`docs/ocp.md`, "The Hessian's regularisation").
     Projected,

@@ -25,13 +25,16 @@ fn run_with<O: Ocp>(solver: SolverKind, formulation: Formulation, until: f64, mi
     run_hessian::<O>(solver, SqpHessian::Exact, formulation, until, min_solves);
 }
 
+/// As [`run_with`] with the SQP's `hessian`; returns how many QPs were solved with a projected
+/// Hessian during the counted steps (`nmpc_ocp::sqp::projected_qps`, a process-wide counter that
+/// only `"projected"` solvers move).
 fn run_hessian<O: Ocp>(
     solver: SolverKind,
     hessian: SqpHessian,
     formulation: Formulation,
     until: f64,
     min_solves: usize,
-) {
+) -> usize {
     counting::assert_counter_works();
 
     let mut settings = deterministic();
@@ -47,10 +50,14 @@ fn run_hessian<O: Ocp>(
     let h = c.settings().cycle;
     let mut q = q0;
     let (mut solves, mut counted) = (0, 0);
+    let mut projected_before = None;
     for i in 0..(until / h) as usize {
         let t = i as f64 * h;
         // Warm-up: the first solves size IPOPT's point and the adopted solution.
         let measure = t > 0.2;
+        if measure && projected_before.is_none() {
+            projected_before = Some(nmpc_ocp::sqp::projected_qps());
+        }
         let ((cmd, info), during) = counting::counting(|| c.step(t, &q).unwrap());
         q = cmd;
         if measure {
@@ -65,6 +72,7 @@ fn run_hessian<O: Ocp>(
     }
     println!("{label}: {counted} steps measured, {solves} of them with an adopted solve: 0 Rust allocations");
     assert!(solves > min_solves, "{label}: only {solves} solves measured");
+    nmpc_ocp::sqp::projected_qps() - projected_before.unwrap_or(0)
 }
 
 #[test]
@@ -94,22 +102,19 @@ fn sqp_full_steps_and_solves_make_no_rust_allocation_after_warm_up() {
 }
 
 /// The stage-wise projection of the Hessian (`hessian = "projected"`) allocates nothing either:
-/// its memory is sized with the QP's, and the scene makes it project (counted).
+/// its memory is sized with the QP's, and the scene makes it project during the counted steps.
 #[test]
 fn sqp_projected_hessian_makes_no_rust_allocation_after_warm_up() {
-    let before = nmpc_ocp::sqp::projected_qps();
-    run_hessian::<Problem>(
+    let projected = run_hessian::<Problem>(
         SolverKind::Sqp,
         SqpHessian::Projected,
         Formulation::Differential,
         2.5,
         50,
-    );
-    run_hessian::<Problem>(SolverKind::Sqp, SqpHessian::Projected, Formulation::Direct, 2.5, 50);
-    let projected = nmpc_ocp::sqp::projected_qps() - before;
-    println!("QPs with a projected Hessian: {projected}");
+    ) + run_hessian::<Problem>(SolverKind::Sqp, SqpHessian::Projected, Formulation::Direct, 2.5, 50);
+    println!("QPs with a projected Hessian during the counted steps: {projected}");
     assert!(
         projected > 0,
-        "the scene never projected the Hessian: the test would prove nothing"
+        "the scene never projected the Hessian after warm-up: the test would prove nothing"
     );
 }

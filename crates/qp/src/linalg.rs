@@ -272,8 +272,8 @@ pub fn norm_inf(v: &[f64]) -> f64 {
 ///
 /// Why hand-written: nalgebra's `SymmetricEigen` allocates its tridiagonal form and its results
 /// for a `DMatrix`, and the SQP regularises Hessian blocks inside a solve, which allocates nothing.
-/// At the stage sizes here (n ≤ 25) Jacobi converges quadratically in 5–8 sweeps; acados
-/// regularises its stage blocks with a Jacobi routine of its own for the same reason.
+/// At the stage sizes here (n ≤ 25) Jacobi converges quadratically in a few sweeps (at most 12 in
+/// the tests).
 pub fn sym_eigen_jacobi(m: &mut DMatrix<f64>, v: &mut DMatrix<f64>, w: &mut [f64]) -> Option<usize> {
     let n = m.nrows();
     debug_assert!(m.ncols() == n && v.nrows() == n && v.ncols() == n && w.len() >= n);

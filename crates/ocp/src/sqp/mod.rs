@@ -10,8 +10,8 @@
 //!   Hessian, then the cost's plus a multiple of the identity growing tenfold from `1e-8` (the
 //!   inertia correction of IPOPT, stage by stage in one go). With `hessian = "projected"` the
 //!   indefinite stage blocks of the exact Hessian are projected first (the private module
-//!   `regularize`), there and where the line search cuts an exact step with negative curvature
-//!   (`dᵀHd < 0`) short.
+//!   `regularize`), there and where the line search cuts an exact step below `α = 0.1` with
+//!   `dᵀHd < −1e-8 dᵀd` along it.
 //! * **Globalisation** (`converged`): a backtracking line search on the exact L1 merit function
 //!   `f + ν Σ_r viol_r`, with `ν` kept above the largest row multiplier; the multipliers move by
 //!   the same step. `rti` takes the full step of one QP.
@@ -396,9 +396,10 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         // The exact Hessian's step, cut short by the line search, along which the Lagrangian
         // curves down: the QP was not convex on the step's subspace (the interior point's
         // Riccati test sees the rows' barrier terms too, so such a QP can pass it). The step is
-        // made again with the indefinite stage blocks projected ([`regularize`]). A step that
-        // is taken whole is kept whatever its curvature: the full (paper) OCP's steps curve down
-        // at every iteration and converge (`docs/ocp.md`, "The Hessian's regularisation").
+        // made again with the indefinite stage blocks projected ([`regularize`]). A step with
+        // `α ≥ RETRY_BELOW` is kept whatever its curvature: the full (paper) OCP's steps curve
+        // down at nearly every iteration and converge (`docs/ocp.md`, "The Hessian's
+        // regularisation").
         if exact
             && self.hessian == SqpHessian::Projected
             && alpha < RETRY_BELOW

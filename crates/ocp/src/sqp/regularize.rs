@@ -2,12 +2,12 @@
 //! stage's block `H_κ = [Q S; Sᵀ R]` that has an eigenvalue below `−ε_κ` is replaced by
 //! `V max(Λ, ε_κ) Vᵀ`, its projection onto the matrices with no eigenvalue below `ε_κ`.
 //!
-//! With every stage block positive semidefinite the QP's Hessian is too (the stages' variables
-//! are disjoint; copies carried between stages are tied by identity rows of the dynamics), so the
-//! Riccati recursion does not break down on negative curvature. Only the blocks that need it
-//! change: a block whose smallest eigenvalue is above `−ε_κ` (Cholesky of `H_κ + ε_κ I`) is left
-//! as it is, which keeps the exact curvature of the cost, and the flat directions of the slacks,
-//! in every other stage. `ε_κ = 1e-8 max(1, max |H_κ[i, i]|)`.
+//! Afterwards no stage block has an eigenvalue below `−ε_κ`, and the QP's Hessian, the sum of the
+//! blocks (the stages' variables are disjoint; copies carried between stages are tied by identity
+//! rows of the dynamics), has no negative curvature beyond that either. Only the blocks that need
+//! it change: a block whose smallest eigenvalue is above `−ε_κ` (Cholesky of `H_κ + ε_κ I`) is
+//! left as it is, which keeps the exact curvature of the cost, and the flat directions of the
+//! slacks, in every other stage. `ε_κ = 1e-8 max(1, max |H_κ[i, i]|)`.
 //!
 //! Why: when the exact Hessian's QP is not convex (the band's and the spheres' rows curve the
 //! wrong way), the SQP used the cost's Hessian alone, which drops all the rows' curvature and
