@@ -13,7 +13,7 @@ mod counting;
 
 use common::*;
 use nalgebra::Vector3;
-use nmpc_ocp::{Formulation, FullProblem, Problem, SolverKind, SqpHessian};
+use nmpc_ocp::{Backend, Formulation, FullProblem, Nmpc, Problem, SolverKind, SqpHessian};
 
 /// The paper's motion with one sphere near the path (slack rows in the OCP): warm-up for 0.2 s,
 /// then every step counted until `until`.
@@ -26,8 +26,7 @@ fn run_with<O: Ocp>(solver: SolverKind, formulation: Formulation, until: f64, mi
 }
 
 /// As [`run_with`] with the SQP's `hessian`; returns how many QPs were solved with a projected
-/// Hessian during the counted steps (`nmpc_ocp::sqp::projected_qps`, a process-wide counter that
-/// only `"projected"` solvers move).
+/// Hessian during the counted steps (`SqpSolver::projected_qps`).
 fn run_hessian<O: Ocp>(
     solver: SolverKind,
     hessian: SqpHessian,
@@ -56,7 +55,7 @@ fn run_hessian<O: Ocp>(
         // Warm-up: the first solves size IPOPT's point and the adopted solution.
         let measure = t > 0.2;
         if measure && projected_before.is_none() {
-            projected_before = Some(nmpc_ocp::sqp::projected_qps());
+            projected_before = Some(projected_qps(&c));
         }
         let ((cmd, info), during) = counting::counting(|| c.step(t, &q).unwrap());
         q = cmd;
@@ -72,7 +71,15 @@ fn run_hessian<O: Ocp>(
     }
     println!("{label}: {counted} steps measured, {solves} of them with an adopted solve: 0 Rust allocations");
     assert!(solves > min_solves, "{label}: only {solves} solves measured");
-    nmpc_ocp::sqp::projected_qps() - projected_before.unwrap_or(0)
+    projected_qps(&c) - projected_before.unwrap_or(0)
+}
+
+/// QPs the controller's SQP solver has solved with a projected Hessian (0 for IPOPT).
+fn projected_qps<O: Ocp>(c: &Nmpc<O>) -> usize {
+    match c.solver() {
+        Backend::Sqp(s) => s.projected_qps(),
+        Backend::Ipopt(_) => 0,
+    }
 }
 
 #[test]

@@ -69,16 +69,6 @@ fn tracing() -> bool {
     TRACE.load(std::sync::atomic::Ordering::Relaxed)
 }
 
-/// QPs solved with a projected Hessian ([`regularize`]), by every solver of the process.
-static PROJECTED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-
-/// How many QPs every SQP solver of the process has solved with a projected Hessian
-/// (`hessian = "projected"`; diagnostics and tests: a relaxed atomic counter, no lock).
-#[doc(hidden)]
-pub fn projected_qps() -> usize {
-    PROJECTED.load(std::sync::atomic::Ordering::Relaxed)
-}
-
 /// Armijo's constant of the line search.
 const ARMIJO: f64 = 1e-4;
 /// The shortest step the line search tries before it takes the step anyway.
@@ -146,6 +136,8 @@ pub struct SqpSolver<O> {
     nu: f64,
     /// QP iterations of the last solve.
     qp_iterations: usize,
+    /// QPs solved with a projected Hessian since the solver was built.
+    projected_qps: usize,
 }
 
 impl<O: Nlp + Staged> SqpSolver<O> {
@@ -222,12 +214,18 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             parts: None,
             nu: 0.0,
             qp_iterations: 0,
+            projected_qps: 0,
         })
     }
 
     /// QP iterations of the last solve (all its SQP iterations together).
     pub fn qp_iterations(&self) -> usize {
         self.qp_iterations
+    }
+
+    /// QPs solved with a projected Hessian (`hessian = "projected"`) since the solver was built.
+    pub fn projected_qps(&self) -> usize {
+        self.projected_qps
     }
 
     /// The QP parts for the current pattern of fixed variables (built on first use or change).
@@ -486,7 +484,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             match status {
                 QpStatus::Solved => {
                     if exact && project {
-                        PROJECTED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        self.projected_qps += 1;
                     }
                     parts.staging.read(&parts.sol, &mut self.dx, &mut self.qp_point);
                     return Ok(exact && !project);

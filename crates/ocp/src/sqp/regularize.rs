@@ -26,7 +26,9 @@ struct StageWork {
     h: DMatrix<f64>,
     v: DMatrix<f64>,
     w: Vec<f64>,
+    /// The Cholesky test of `H + ε I`, then `Vᵀ`.
     chol: DMatrix<f64>,
+    /// `V max(Λ, ε)`.
     scaled: DMatrix<f64>,
 }
 
@@ -68,16 +70,11 @@ impl Regularizer {
             if n == 0 {
                 continue;
             }
-            for j in 0..n {
-                for i in 0..n {
-                    wk.h[(i, j)] = match (i < nx, j < nx) {
-                        (true, true) => st.q_xx[(i, j)],
-                        (true, false) => st.s_xu[(i, j - nx)],
-                        (false, true) => st.s_xu[(j, i - nx)],
-                        (false, false) => st.r_uu[(i - nx, j - nx)],
-                    };
-                }
-            }
+            // H = [Q S; Sᵀ R].
+            wk.h.view_mut((0, 0), (nx, nx)).copy_from(&st.q_xx);
+            wk.h.view_mut((0, nx), (nx, nu)).copy_from(&st.s_xu);
+            wk.h.view_mut((nx, 0), (nu, nx)).tr_copy_from(&st.s_xu);
+            wk.h.view_mut((nx, nx), (nu, nu)).copy_from(&st.r_uu);
             let eps = FLOOR * (0..n).fold(1.0f64, |a, i| a.max(wk.h[(i, i)].abs()));
             wk.chol.copy_from(&wk.h);
             for i in 0..n {
@@ -87,47 +84,24 @@ impl Regularizer {
                 continue;
             }
             linalg::sym_eigen_jacobi(&mut wk.h, &mut wk.v, &mut wk.w)?;
-            // H = V max(Λ, ε) Vᵀ, as (V D)(Vᵀ): `scaled` holds V D.
+            // H = V max(Λ, ε) Vᵀ as (V D) Vᵀ, the lower triangle, then mirrored.
             for j in 0..n {
                 let d = wk.w[j].max(eps);
                 for i in 0..n {
                     wk.scaled[(i, j)] = wk.v[(i, j)] * d;
                 }
             }
+            wk.v.transpose_to(&mut wk.chol);
             wk.h.fill(0.0);
-            linalg::gemm_nn_lower_add(&wk.scaled, transpose_into(&wk.v, &mut wk.chol), &mut wk.h);
-            for j in 0..n {
-                for i in j..n {
-                    let hij = wk.h[(i, j)];
-                    match (i < nx, j < nx) {
-                        (true, true) => {
-                            st.q_xx[(i, j)] = hij;
-                            st.q_xx[(j, i)] = hij;
-                        }
-                        (false, true) => st.s_xu[(j, i - nx)] = hij,
-                        (false, false) => {
-                            st.r_uu[(i - nx, j - nx)] = hij;
-                            st.r_uu[(j - nx, i - nx)] = hij;
-                        }
-                        (true, false) => unreachable!("i ≥ j"),
-                    }
-                }
-            }
+            linalg::gemm_nn_lower_add(&wk.scaled, &wk.chol, &mut wk.h);
+            linalg::symmetrize_trailing(&mut wk.h, 0);
+            st.q_xx.copy_from(&wk.h.view((0, 0), (nx, nx)));
+            st.s_xu.copy_from(&wk.h.view((0, nx), (nx, nu)));
+            st.r_uu.copy_from(&wk.h.view((nx, nx), (nu, nu)));
             changed += 1;
         }
         Some(changed)
     }
-}
-
-/// `out = Vᵀ` (same size, square), returned for use in a product.
-fn transpose_into<'a>(v: &DMatrix<f64>, out: &'a mut DMatrix<f64>) -> &'a DMatrix<f64> {
-    let n = v.nrows();
-    for j in 0..n {
-        for i in 0..n {
-            out[(i, j)] = v[(j, i)];
-        }
-    }
-    out
 }
 
 #[cfg(test)]
