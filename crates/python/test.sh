@@ -6,14 +6,15 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
-TARGET=${CARGO_TARGET_DIR:-target}
+# Absolute: CARGO_TARGET_DIR may be absolute or relative to the workspace.
+TARGET=$(realpath -m "${CARGO_TARGET_DIR:-target}")
 VENV=$TARGET/python-venv
 REQUIREMENTS=("maturin>=1.8,<2" "numpy>=1.21" "pytest>=7" "pyyaml>=6" "matplotlib>=3.5")
 
 if [ ! -x "$VENV/bin/python" ]; then
   python3 -m venv "$VENV"
 fi
-export PATH="$PWD/$VENV/bin:$PATH"
+export PATH="$VENV/bin:$PATH"
 stamp="$VENV/.requirements"
 if [ "$(cat "$stamp" 2>/dev/null)" != "${REQUIREMENTS[*]}" ]; then
   pip install --quiet --disable-pip-version-check "${REQUIREMENTS[@]}"
@@ -26,7 +27,7 @@ pip install --quiet --disable-pip-version-check --no-build-isolation --no-deps -
 
 echo "== python: the Rust simulator's reference (nmpc-sim-metrics)"
 cargo build --release --locked -p nmpc-python-oracle
-export NMPC_SIM_METRICS="$PWD/$TARGET/release/nmpc-sim-metrics"
+export NMPC_SIM_METRICS="$TARGET/release/nmpc-sim-metrics"
 
 echo "== python: pytest crates/python/tests"
 python -m pytest -q crates/python/tests
