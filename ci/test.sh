@@ -5,6 +5,13 @@ cd "$(dirname "$0")/.."
 
 bash ci/install-deps.sh
 
+# CI's disk is shared: stop 24 failed with "No space left on device" five minutes in. A test run
+# needs neither incremental caches nor full debug info, and they are most of a debug target's size
+# (README, Layout, has the measurement). A developer's own settings win.
+export CARGO_INCREMENTAL=${CARGO_INCREMENTAL:-0}
+export CARGO_PROFILE_DEV_DEBUG=${CARGO_PROFILE_DEV_DEBUG:-line-tables-only}
+echo "== disk: $(df -h --output=avail . | tail -1 | tr -d ' ') free where the build goes"
+
 echo "== cargo fmt --check"
 cargo fmt --all --check
 
@@ -37,3 +44,5 @@ bash crates/python/test.sh
 # machine, and is reported here, judged in the long run.
 echo "== soak: ${SOAK_CYCLES:-20000} cycles per mode"
 SOAK_GOALS=${SOAK_GOALS:-report} bash ci/soak.sh "${SOAK_CYCLES:-20000}"
+
+echo "== disk: $(du -sh "${CARGO_TARGET_DIR:-target}" | cut -f1) in the target directory, $(df -h --output=avail . | tail -1 | tr -d ' ') free"
