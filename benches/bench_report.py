@@ -207,6 +207,8 @@ def sqp_section(t3):
     solvers' medians and p99s, the speed-ups, and the targets."""
     rows = {(r["case"], r["k"], r["controller"], solver_of(r)): st(r["seconds"]) for r in t3}
     fails = {(r["case"], r["k"], r["controller"], solver_of(r)): (r["failed"], len(r["seconds"])) for r in t3}
+    preparation = {(r["case"], r["k"], r["controller"], solver_of(r)): st(r["preparation"])
+                   for r in t3 if r.get("preparation")}
     if not any(k[3] == SQP for k in rows):
         return "The SQP rows did not run.", ""
     out = [
@@ -260,8 +262,11 @@ def sqp_section(t3):
     if rti:
         p99 = nanmax(x["p99"] for _, _, x in rti)
         cells = ", ".join(f"{case} k={k} {f3(x['p99'])}" for case, k, x in rti)
-        t.append(f"| decomposed (differential), RTI: p99 ≤ 0.3 ms per control horizon | p99 [ms]: {cells} | "
-                 f"{met(not math.isnan(p99) and p99 <= 0.3)} |")
+        prep = ", ".join(f"{case} k={k} {f3(x['median'])} / {f3(x['p99'])}" for case, k, x in
+                         ((case, k, preparation.get((case, k, DEC, RTI))) for case, k, _ in rti) if x)
+        t.append(f"| decomposed (differential), RTI: p99 ≤ 0.3 ms per control horizon | feedback phase (the "
+                 f"solve's latency), p99 [ms]: {cells}; preparation phase (after the previous feedback), "
+                 f"median / p99 [ms]: {prep or '–'} | {met(not math.isnan(p99) and p99 <= 0.3)} |")
     if speed:
         lo = min(speed, key=lambda x: x[3])
         t.append(f"| SQP ≥ 10× faster than IPOPT by median, every case | IPOPT / SQP {min(x[3] for x in speed):.1f}×–"

@@ -69,12 +69,14 @@ impl Case {
 }
 
 /// Solve-time samples of closed-loop runs: every solve is a sample at its wall time, the ones
-/// that were not adopted (failed, infeasible, cut off) included and marked.
+/// that were not adopted (failed, infeasible, cut off) included and marked. A real-time
+/// iteration's solve is its feedback phase; its preparation phases are samples of their own.
 #[derive(Debug, Clone, Default)]
 pub struct SolveTimes {
     seconds: Vec<f64>,
     iterations: Vec<u32>,
     failed: Vec<bool>,
+    preparation: Vec<f64>,
 }
 
 impl SolveTimes {
@@ -89,6 +91,10 @@ impl SolveTimes {
     /// Per sample: the solve was not adopted (failed, infeasible or cut off).
     pub fn failed_mask(&self) -> &[bool] {
         &self.failed
+    }
+    /// The preparation phases' wall times, s (`mode = "rti"`; empty for the other solvers).
+    pub fn preparation(&self) -> &[f64] {
+        &self.preparation
     }
     /// Number of solves (samples), the failed ones included.
     pub fn count(&self) -> usize {
@@ -133,6 +139,7 @@ impl SolveTimes {
         self.seconds.extend_from_slice(&other.seconds);
         self.iterations.extend_from_slice(&other.iterations);
         self.failed.extend_from_slice(&other.failed);
+        self.preparation.extend_from_slice(&other.preparation);
     }
 }
 
@@ -376,6 +383,7 @@ pub fn closed_loop(setup: &Setup) -> SolveTimes {
     let cycle = c.settings().cycle;
     let mut out = SolveTimes::default();
     let not_adopted = flags::SOLVER_FAILED | flags::INFEASIBLE | flags::DEADLINE_HIT;
+    let mut preparations = c.preparations().0;
     for i in 0..(motion_seconds() / cycle).round() as usize {
         match c.step(i as f64 * cycle, &q) {
             Ok((cmd, info)) => {
@@ -385,6 +393,11 @@ pub fn closed_loop(setup: &Setup) -> SolveTimes {
                     out.seconds.push(info.solve_seconds);
                     out.iterations.push(info.iterations);
                     out.failed.push(!info.solved);
+                }
+                let (count, seconds) = c.preparations();
+                if count > preparations {
+                    out.preparation.push(seconds);
+                    preparations = count;
                 }
             }
             Err(e) => panic!("step: {e}"),

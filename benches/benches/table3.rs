@@ -63,7 +63,7 @@ fn main() {
                     );
                     let list = |v: Vec<String>| format!("[{}]", v.join(","));
                     json.push(format!(
-                        "{{\"case\":\"{}\",\"k\":{k},\"controller\":\"{}\",\"solver\":\"{}\",\"runs\":{},\"failed\":{},\"seconds\":{},\"iterations\":{},\"failed_mask\":{}}}",
+                        "{{\"case\":\"{}\",\"k\":{k},\"controller\":\"{}\",\"solver\":\"{}\",\"runs\":{},\"failed\":{},\"seconds\":{},\"iterations\":{},\"failed_mask\":{},\"preparation\":{}}}",
                         case.name(),
                         setup.name(),
                         solver.name(),
@@ -72,6 +72,7 @@ fn main() {
                         list(s.seconds().iter().map(|x| format!("{x:e}")).collect()),
                         list(s.iterations().iter().map(u32::to_string).collect()),
                         list(s.failed_mask().iter().map(|f| u8::from(*f).to_string()).collect()),
+                        list(s.preparation().iter().map(|x| format!("{x:e}")).collect()),
                     ));
                 }
             }

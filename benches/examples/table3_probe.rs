@@ -1,10 +1,10 @@
 //! Diagnostics: one closed loop of a Table 3 row with the SQP's iteration trace in a time window.
 //!
-//! `cargo run --release -p nmpc-benches --example table3_probe -- [--projected] CASE K MODE START [T_FROM T_TO]`
+//! `cargo run --release -p nmpc-benches --example table3_probe -- [--projected | --rti] CASE K MODE START [T_FROM T_TO]`
 //!
 //! CASE: `none`, `one`, `band`; MODE: `decomposed`, `direct`, `full`, `full-direct`; START: the
 //! run's start offset (`Setup::start`). Prints every solve; traces SQP iterations of the solves
-//! from `T_FROM` to `T_TO` (s; default none) on stderr. `--projected`: `hessian = "projected"`.
+//! from `T_FROM` to `T_TO` (s; default none) on stderr. `--projected`: `hessian = "projected"`; `--rti`: `mode = "rti"`.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use nmpc_benches::{Case, Setup, Solver, any_controller};
@@ -13,7 +13,8 @@ use nmpc_ocp::{ControllerMode, Formulation, flags};
 fn main() {
     let all: Vec<String> = std::env::args().skip(1).collect();
     let projected = all.iter().any(|a| a == "--projected");
-    let a: Vec<String> = all.into_iter().filter(|a| a != "--projected").collect();
+    let rti = all.iter().any(|a| a == "--rti");
+    let a: Vec<String> = all.into_iter().filter(|a| !a.starts_with("--")).collect();
     let case = match a[0].as_str() {
         "none" => Case::NoObstacle,
         "one" => Case::OneObstacle,
@@ -33,6 +34,8 @@ fn main() {
         start,
         ..Setup::table3(case, mode, formulation, k).with_solver(if projected {
             Solver::SqpProjected
+        } else if rti {
+            Solver::SqpRti
         } else {
             Solver::Sqp
         })

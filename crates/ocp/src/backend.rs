@@ -59,4 +59,25 @@ impl<O: HorizonOcp + Nlp + Staged> OcpSolver<O> for Backend<O> {
             Self::Sqp(s) => OcpSolver::solve(s.as_mut(), warm, deadline),
         }
     }
+
+    fn prepares(&self) -> bool {
+        match self {
+            Self::Ipopt(s) => OcpSolver::prepares(s),
+            Self::Sqp(s) => OcpSolver::prepares(s.as_ref()),
+        }
+    }
+
+    fn prepare(&mut self) {
+        match self {
+            Self::Ipopt(s) => OcpSolver::prepare(s),
+            Self::Sqp(s) => OcpSolver::prepare(s.as_mut()),
+        }
+    }
+
+    fn solve_prepared(&mut self, deadline: Option<Instant>) -> SolveReport {
+        match self {
+            Self::Ipopt(s) => OcpSolver::solve_prepared(s, deadline),
+            Self::Sqp(s) => OcpSolver::solve_prepared(s.as_mut(), deadline),
+        }
+    }
 }

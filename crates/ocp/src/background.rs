@@ -653,6 +653,12 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
         // already decided on (no plan is undecided when a solve starts, or it is queued).
         self.plans.input_buffer_mut().copy_from(&self.work);
         self.plans.publish();
+        // The preparation of the next solve (a real-time iteration's), after the feedback is
+        // published: from this plan at its control horizon, where the next solve starts when
+        // `step()` follows it.
+        if solved && let Some(next) = self.work.predict(&start, start.t + self.control_horizon) {
+            self.controller.prepare_from(&next);
+        }
         true
     }
 }

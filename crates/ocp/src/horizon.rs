@@ -97,4 +97,19 @@ pub trait OcpSolver<O: HorizonOcp>: Send + Sized + 'static {
     /// Solves the current instance from the point, by `deadline` (none: no deadline). `warm`:
     /// the point's multipliers are a warm start worth keeping (else only its primal part is).
     fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport;
+    /// Whether the solver splits a solve into a preparation and a feedback phase (the SQP's
+    /// real-time iteration); the default, false, makes [`prepare`](Self::prepare) a no-op.
+    fn prepares(&self) -> bool {
+        false
+    }
+    /// The preparation phase: everything of the next solve that does not need its initial
+    /// state, done at the point for the current (predicted) instance. The next
+    /// [`solve_prepared`](Self::solve_prepared) uses it; any other solve drops it.
+    fn prepare(&mut self) {}
+    /// The feedback phase: solves the current instance, which differs from the prepared one in
+    /// its data but not in the point, by `deadline`. Without a preparation it is a warm
+    /// [`solve`](Self::solve).
+    fn solve_prepared(&mut self, deadline: Option<Instant>) -> SolveReport {
+        self.solve(true, deadline)
+    }
 }

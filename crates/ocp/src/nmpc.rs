@@ -302,6 +302,8 @@ pub struct Nmpc<O: HorizonOcp, S: OcpSolver<O> = Backend<O>> {
     /// The latest solve's result: the adopted solution and the report.
     plan: Plan,
     next_solve: f64,
+    /// A solve was adopted and its successor is not prepared yet ([`OcpSolver::prepare`]).
+    prepare_next: bool,
     /// The solve on the simulated clock ([`Nmpc::simulate_latency`]); `None`: solves take no
     /// time.
     latency: Option<InFlight>,
@@ -339,6 +341,11 @@ struct SolveCore<O: HorizonOcp, S: OcpSolver<O>> {
     /// model). The background engine turns it off: its plans start a lead after the state they
     /// are solved from, and one that arrives within the lead is in time.
     late_is_miss: bool,
+    /// The set-up epoch and start time of the solve the solver is prepared for
+    /// ([`OcpSolver::prepare`]).
+    prepared: Option<(u64, f64)>,
+    /// Preparation phases run, and the wall time of the last one, s.
+    preparations: (u64, f64),
 }
 
 /// How long one solve may run.
@@ -400,6 +407,8 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
                 carry,
                 carry_t0: 0.0,
                 carry_epoch: None,
+                prepared: None,
+                preparations: (0, 0.0),
                 reference_buffer: vec![O::blank_target(); k],
                 failures: 0,
                 next_id: 1,
@@ -408,6 +417,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
                 settings,
             },
             next_solve: 0.0,
+            prepare_next: false,
             latency: None,
         };
         c.reset(0.0, q)?;
@@ -498,6 +508,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
     pub fn forget(&mut self) {
         self.core.good_point = None;
         self.core.carry_epoch = None;
+        self.core.prepared = None;
         self.core.failures = 0;
     }
 
@@ -589,7 +600,8 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
         if self.latency.is_some() {
             return self.step_with_latency(t, t_call, q_measured);
         }
-        if self.plan.id == 0 || t >= self.next_solve - 1e-12 {
+        let due = self.plan.id == 0 || t >= self.next_solve - 1e-12;
+        if due {
             let state = CommandState {
                 t,
                 ..self.cycle.state()
@@ -599,8 +611,19 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
                 .solve(self.cycle.setup(), &state, &mut self.plan, Budget::Deadline);
             let s = &self.core.settings;
             self.next_solve = t + if adopted { s.control_horizon } else { s.cycle };
+            self.prepare_next = adopted && self.core.solver.prepares();
         }
-        self.cycle.step(t_call, q_measured, Some(&self.plan))
+        let out = self.cycle.step(t_call, q_measured, Some(&self.plan))?;
+        // The preparation of the next solve runs after the command, in the first call that does
+        // not solve (in the same call when every call solves): off the solving call's latency.
+        let every_call = self.next_solve - t <= self.core.settings.cycle + 1e-12;
+        if self.prepare_next && (!due || every_call) {
+            self.prepare_next = false;
+            if let Some(next) = self.plan.predict(&self.cycle.state(), self.next_solve) {
+                self.core.prepare(self.cycle.setup(), &next);
+            }
+        }
+        Ok(out)
     }
 
     /// [`step`](Self::step) with the solves' wall time charged to the clock
@@ -633,7 +656,18 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
             let w = f.plan.report.map_or(0.0, |r| r.seconds);
             f.ready = Some(t + w);
             let s = &self.core.settings;
-            self.next_solve = (t + if adopted { s.control_horizon } else { s.cycle }).max(t + w);
+            let next = t + if adopted { s.control_horizon } else { s.cycle };
+            // The preparation of the next solve follows the feedback on the solver: it holds the
+            // solver, not the command (predicted for the call on the grid when the solver is
+            // free, whose solve starts a cycle ahead, as this one did).
+            let mut p = 0.0;
+            if adopted && self.core.solver.prepares() {
+                let at = t + ((next.max(t + w) - t) / s.cycle - 1e-9).ceil() * s.cycle;
+                if let Some(start) = f.plan.predict(&state, at + (state.t - t)) {
+                    p = self.core.prepare(self.cycle.setup(), &start);
+                }
+            }
+            self.next_solve = next.max(t + w + p);
         }
         Ok(out)
     }
@@ -644,6 +678,19 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
     /// set-up's epoch. Returns whether the solution was adopted, and the flags of the solve.
     pub fn solve_from(&mut self, state: &CommandState, out: &mut Plan, budget: Budget) -> (bool, u32) {
         self.core.solve(self.cycle.setup(), state, out, budget)
+    }
+
+    /// Preparation phases run so far ([`OcpSolver::prepare`]: the SQP's real-time iteration),
+    /// and the wall time of the last one, s (its instance, its warm start and the solver's part).
+    pub fn preparations(&self) -> (u64, f64) {
+        self.core.preparations
+    }
+
+    /// The preparation phase of the solve from the predicted command `state`
+    /// ([`OcpSolver::prepare`]; nothing for a solver that does not prepare). Returns its wall
+    /// time.
+    pub fn prepare_from(&mut self, state: &CommandState) -> f64 {
+        self.core.prepare(self.cycle.setup(), state)
     }
 
     /// Whether a solve that ends past its deadline is late and not adopted (the default, for
@@ -703,6 +750,38 @@ impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
     ) -> (bool, u32, Option<SolveReport>) {
         let mut flags = 0;
         let t = state.t;
+        if !self.load(setup, state) {
+            return (false, flags::SOLVER_FAILED, None);
+        }
+        let deadline = match budget {
+            Budget::Deadline => deadline(&self.settings),
+            Budget::ToTheEnd => None,
+        };
+        // The solver was prepared for this solve: its point is the warm start shifted here.
+        let prepared = self
+            .prepared
+            .take()
+            .is_some_and(|(epoch, t0)| epoch == setup.epoch && (t0 - t).abs() < 1e-6);
+        let report = if prepared && self.carry_epoch.is_none() {
+            self.solver.solve_prepared(deadline)
+        } else {
+            let warm = self.warm_start(setup, t);
+            if !warm {
+                flags |= flags::COLD_START;
+                // The initial guess from the reference, shifted to start at the current command.
+                let (ocp, point) = self.solver.ocp_and_point_mut();
+                ocp.cold_guess(&setup.reference, t, &state.q, point);
+            }
+            self.solver.solve(warm, deadline)
+        };
+        self.carry_epoch = None;
+        self.finish(setup, state, out, budget, flags, report)
+    }
+
+    /// Writes the instance of the solve from the command `state` into the OCP; false when the
+    /// OCP refuses it.
+    fn load(&mut self, setup: &Setup, state: &CommandState) -> bool {
+        let t = state.t;
         let dt = self.settings.ocp.dt;
         // The inputs before the horizon, consistent with the executed command (the B-spline
         // relations at the start of a horizon: velocity ½(u_{-1} + u_0), acceleration
@@ -726,10 +805,32 @@ impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
         );
         // The first input continues the executed command: velocity ½(u_{-1} + u_0) = v and
         // acceleration (u_0 - u_{-1}) / dt = a at the splice.
-        if set.and_then(|()| ocp.fix_first_input(&(u1 + a * dt))).is_err() {
-            return (false, flags::SOLVER_FAILED, None);
+        set.and_then(|()| ocp.fix_first_input(&(u1 + a * dt))).is_ok()
+    }
+
+    /// The preparation phase of the solve from the predicted command `state` ([`OcpSolver::
+    /// prepare`]): its instance and its warm start, the last adopted point shifted. Nothing
+    /// without a solver that prepares, or a warm start to prepare from. Returns its wall time.
+    fn prepare(&mut self, setup: &Setup, state: &CommandState) -> f64 {
+        let start = Instant::now();
+        self.prepared = None;
+        if !self.solver.prepares() || self.carry_epoch.is_some() {
+            return 0.0;
         }
-        let warm = if self.carry_epoch == Some(setup.epoch) {
+        if self.good_point.is_some() && self.load(setup, state) && self.warm_start(setup, state.t) {
+            self.solver.prepare();
+            self.prepared = Some((setup.epoch, state.t));
+            self.preparations = (self.preparations.0 + 1, start.elapsed().as_secs_f64());
+        }
+        start.elapsed().as_secs_f64()
+    }
+
+    /// Writes the warm start of a solve at `t` into the solver's point: the iterate of the solve
+    /// for this set-up cut by its deadline, else the last adopted point, shifted. False: no warm
+    /// start (the caller writes the cold guess).
+    fn warm_start(&mut self, setup: &Setup, t: f64) -> bool {
+        let dt = self.settings.ocp.dt;
+        if self.carry_epoch == Some(setup.epoch) {
             // The last solve for this set-up was cut by its deadline: go on from its iterate.
             let shift = ((t - self.carry_t0) / dt).round().max(0.0) as usize;
             let (ocp, target) = self.solver.ocp_and_point_mut();
@@ -745,19 +846,21 @@ impl<O: HorizonOcp, S: OcpSolver<O>> SolveCore<O, S> {
                 }
                 _ => false,
             }
-        };
-        if !warm {
-            flags |= flags::COLD_START;
-            // The initial guess from the reference, shifted to start at the current command.
-            let (ocp, point) = self.solver.ocp_and_point_mut();
-            ocp.cold_guess(&setup.reference, t, &state.q, point);
         }
-        let deadline = match budget {
-            Budget::Deadline => deadline(&self.settings),
-            Budget::ToTheEnd => None,
-        };
-        let report = self.solver.solve(warm, deadline);
-        self.carry_epoch = None;
+    }
+
+    /// Adopts the solve's result or keeps its iterate, by how it ended.
+    fn finish(
+        &mut self,
+        setup: &Setup,
+        state: &CommandState,
+        out: &mut Plan,
+        budget: Budget,
+        flags: u32,
+        report: SolveReport,
+    ) -> (bool, u32, Option<SolveReport>) {
+        let t = state.t;
+        let mut flags = flags;
         // The solver checks its deadline between iterations: one that converged in the iteration
         // that crossed it is late all the same, and a late plan is not adopted.
         let late = self.late_is_miss && budget == Budget::Deadline && report.seconds > self.settings.solve_deadline;
@@ -820,6 +923,8 @@ pub trait DynController: Send {
     fn reference(&self) -> &Reference;
     /// As [`Nmpc::prediction`].
     fn prediction(&self) -> Option<(f64, &[Vector6<f64>])>;
+    /// As [`Nmpc::preparations`].
+    fn preparations(&self) -> (u64, f64);
     /// As [`Nmpc::reset`].
     ///
     /// # Errors
@@ -869,6 +974,9 @@ impl<O: HorizonOcp, S: OcpSolver<O>> DynController for Nmpc<O, S> {
     }
     fn prediction(&self) -> Option<(f64, &[Vector6<f64>])> {
         Nmpc::prediction(self)
+    }
+    fn preparations(&self) -> (u64, f64) {
+        Nmpc::preparations(self)
     }
     fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
         Nmpc::reset(self, t, q)

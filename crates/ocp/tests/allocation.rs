@@ -13,7 +13,7 @@ mod counting;
 
 use common::*;
 use nalgebra::Vector3;
-use nmpc_ocp::{Backend, Formulation, FullProblem, Nmpc, Problem, SolverKind, SqpHessian};
+use nmpc_ocp::{Backend, Formulation, FullProblem, Nmpc, Problem, SolverKind, SqpHessian, SqpMode};
 
 /// The paper's motion with one sphere near the path (slack rows in the OCP): warm-up for 0.2 s,
 /// then every step counted until `until`.
@@ -34,18 +34,32 @@ fn run_hessian<O: Ocp>(
     until: f64,
     min_solves: usize,
 ) -> usize {
+    run_sqp::<O>(solver, hessian, SqpMode::Converged, formulation, until, min_solves)[0]
+}
+
+/// As [`run_hessian`] in the SQP's `mode`; returns the projected QPs and the prepared solves
+/// (`SqpSolver::prepared_solves`) of the counted steps.
+fn run_sqp<O: Ocp>(
+    solver: SolverKind,
+    hessian: SqpHessian,
+    mode: SqpMode,
+    formulation: Formulation,
+    until: f64,
+    min_solves: usize,
+) -> [usize; 2] {
     counting::assert_counter_works();
 
     let mut settings = deterministic();
     settings.ocp.formulation = formulation;
     settings.ocp.solver = solver;
     settings.ocp.sqp.hessian = hessian;
+    settings.ocp.sqp.mode = mode;
     let (mut c, q0) = paper_controller_of::<O>(settings, -0.405);
     let robot = c.robot().clone();
     let p = c.reference().wrist_point(&robot, 1.25);
     let center = p + Vector3::new(p.x, p.y, 0.0).normalize() * 0.05;
     c.set_obstacles(0.0, &[(center, Vector3::zeros(), 0.05)]).unwrap();
-    let label = format!("{} ({formulation:?}, {solver:?}, {hessian:?})", O::NAME);
+    let label = format!("{} ({formulation:?}, {solver:?}, {hessian:?}, {mode:?})", O::NAME);
     let h = c.settings().cycle;
     let mut q = q0;
     let (mut solves, mut counted) = (0, 0);
@@ -55,7 +69,7 @@ fn run_hessian<O: Ocp>(
         // Warm-up: the first solves size IPOPT's point and the adopted solution.
         let measure = t > 0.2;
         if measure && projected_before.is_none() {
-            projected_before = Some(projected_qps(&c));
+            projected_before = Some(sqp_counts(&c));
         }
         let ((cmd, info), during) = counting::counting(|| c.step(t, &q).unwrap());
         q = cmd;
@@ -71,14 +85,16 @@ fn run_hessian<O: Ocp>(
     }
     println!("{label}: {counted} steps measured, {solves} of them with an adopted solve: 0 Rust allocations");
     assert!(solves > min_solves, "{label}: only {solves} solves measured");
-    projected_qps(&c) - projected_before.unwrap_or(0)
+    let (now, before) = (sqp_counts(&c), projected_before.unwrap_or([0; 2]));
+    [now[0] - before[0], now[1] - before[1]]
 }
 
-/// QPs the controller's SQP solver has solved with a projected Hessian (0 for IPOPT).
-fn projected_qps<O: Ocp>(c: &Nmpc<O>) -> usize {
+/// QPs the controller's SQP solver has solved with a projected Hessian, and its prepared solves
+/// (0 for IPOPT).
+fn sqp_counts<O: Ocp>(c: &Nmpc<O>) -> [usize; 2] {
     match c.solver() {
-        Backend::Sqp(s) => s.projected_qps(),
-        Backend::Ipopt(_) => 0,
+        Backend::Sqp(s) => [s.projected_qps(), s.prepared_solves()],
+        Backend::Ipopt(_) => [0; 2],
     }
 }
 
@@ -124,4 +140,25 @@ fn sqp_projected_hessian_makes_no_rust_allocation_after_warm_up() {
         projected > 0,
         "the scene never projected the Hessian after warm-up: the test would prove nothing"
     );
+}
+
+/// The real-time iteration (`mode = "rti"`) allocates nothing either, in its preparation phase
+/// (after the command of a call that does not solve) and in its feedback phase; every counted
+/// solve is a prepared one.
+#[test]
+fn sqp_rti_preparation_and_feedback_make_no_rust_allocation_after_warm_up() {
+    for formulation in [Formulation::Differential, Formulation::Direct] {
+        let [_, prepared] = run_sqp::<Problem>(SolverKind::Sqp, SqpHessian::Exact, SqpMode::Rti, formulation, 2.5, 50);
+        println!("{formulation:?}: prepared solves during the counted steps: {prepared}");
+        assert!(prepared > 50, "only {prepared} prepared solves counted");
+    }
+    let [_, prepared] = run_sqp::<FullProblem>(
+        SolverKind::Sqp,
+        SqpHessian::Exact,
+        SqpMode::Rti,
+        Formulation::Direct,
+        2.0,
+        40,
+    );
+    assert!(prepared > 40, "full: only {prepared} prepared solves counted");
 }

@@ -20,6 +20,7 @@ use nalgebra::Vector3;
 use nmpc_ocp::ipopt::{Point, SolveReport, Solver};
 use nmpc_ocp::{ControllerSettings, Formulation, Nmpc, OcpSettings, OcpSolver, SolverKind, SqpMode, SqpSolver};
 use std::cell::RefCell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// One instance solved by both.
@@ -313,7 +314,8 @@ fn rti_tracks_like_converged<O: Ocp>() {
 for_both_ocps!(
     same_objectives_without_obstacles,
     same_closed_loop_without_obstacles,
-    rti_tracks_like_converged
+    rti_tracks_like_converged,
+    rti_preparation_is_the_unprepared_iteration
 );
 
 /// A QP setting the QP solver refuses is an error when the SQP is built, not a panic at the
@@ -402,4 +404,268 @@ fn a_flat_step_at_rest_is_taken_whole() {
         "{status:?} after {} iterations",
         info.iterations
     );
+}
+
+/// One feedback phase of a prepared real-time iteration, against the unprepared iteration from
+/// the same point and instance.
+#[derive(Debug, Clone, Copy)]
+struct Feedback {
+    /// Largest change of a fixed variable (initial state, first input) from the prepared point.
+    moved: f64,
+    /// Largest difference of the two results' primal variables.
+    primal: f64,
+}
+
+thread_local! {
+    static FEEDBACKS: RefCell<Vec<Feedback>> = const { RefCell::new(Vec::new()) };
+}
+
+/// `mode = "rti"`, prepared ([`OcpSolver::prepare`]), drives the controller; each feedback phase
+/// is also made by an unprepared RTI solve from the same point and instance.
+struct SplitTwin<O: Ocp> {
+    prepared: SqpSolver<O>,
+    plain: SqpSolver<O>,
+}
+
+impl<O: Ocp> OcpSolver<O> for SplitTwin<O> {
+    fn build(ocp: O, settings: &OcpSettings) -> nmpc_ocp::Result<Self> {
+        Ok(Self {
+            plain: SqpSolver::new(ocp.clone(), settings)?,
+            prepared: SqpSolver::new(ocp, settings)?,
+        })
+    }
+
+    fn ocp(&self) -> &O {
+        OcpSolver::ocp(&self.prepared)
+    }
+
+    fn ocp_mut(&mut self) -> &mut O {
+        OcpSolver::ocp_mut(&mut self.prepared)
+    }
+
+    fn point(&self) -> &Point {
+        OcpSolver::point(&self.prepared)
+    }
+
+    fn ocp_and_point_mut(&mut self) -> (&O, &mut Point) {
+        OcpSolver::ocp_and_point_mut(&mut self.prepared)
+    }
+
+    fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
+        OcpSolver::solve(&mut self.prepared, warm, deadline)
+    }
+
+    fn prepares(&self) -> bool {
+        OcpSolver::prepares(&self.prepared)
+    }
+
+    fn prepare(&mut self) {
+        OcpSolver::prepare(&mut self.prepared);
+    }
+
+    fn solve_prepared(&mut self, deadline: Option<Instant>) -> SolveReport {
+        let before = OcpSolver::point(&self.prepared).x.clone();
+        *OcpSolver::ocp_mut(&mut self.plain) = OcpSolver::ocp(&self.prepared).clone();
+        OcpSolver::ocp_and_point_mut(&mut self.plain)
+            .1
+            .copy_from(OcpSolver::point(&self.prepared));
+        let plain = OcpSolver::solve(&mut self.plain, true, deadline);
+        let prepared = OcpSolver::solve_prepared(&mut self.prepared, deadline);
+        assert_eq!(plain.status, prepared.status);
+        let n = before.len();
+        let (mut x_l, mut x_u) = (vec![0.0; n], vec![0.0; n]);
+        let m = self.prepared.ocp().sizes().constraints;
+        let (mut g_l, mut g_u) = (vec![0.0; m], vec![0.0; m]);
+        self.prepared.ocp().bounds(&mut x_l, &mut x_u, &mut g_l, &mut g_u);
+        let a = &OcpSolver::point(&self.prepared).x;
+        let b = &OcpSolver::point(&self.plain).x;
+        let moved = (0..n)
+            .filter(|&v| x_l[v] == x_u[v])
+            .map(|v| (x_l[v] - before[v]).abs())
+            .fold(0.0, f64::max);
+        let primal = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        FEEDBACKS.with_borrow_mut(|r| r.push(Feedback { moved, primal }));
+        prepared
+    }
+}
+
+/// The real-time iteration's preparation phase (issue 15): the Jacobian and the Hessian are made
+/// at the predicted start, after the previous feedback, and the feedback phase puts the actual
+/// initial state and first input into the rows and the gradient. In the closed loops next to the
+/// sphere (with and without the band) every solve after the first is prepared and starts
+/// elsewhere than predicted.
+/// * The decomposed OCP fixes `q_0` and `u_0` by bounds, and they enter only rows that are linear
+///   in them (the dynamics, acceleration and jerk rows of the first stages) and no second
+///   derivative: its prepared QP is the unprepared one at the actual start, and so is its step,
+///   to 1e-9, however far the actual start is from the predicted one.
+/// * The full OCP's rows are not all linear in its start: its step differs from the unprepared
+///   one by the stale linearisation, at most `1e-3` times the start's change (measured: 4e-4; a
+///   prepared Hessian with `1e-6 I` added gives 1e-2).
+fn rti_preparation_is_the_unprepared_iteration<O: Ocp>() {
+    for scene in [Scene::Sphere, Scene::SphereAndBand] {
+        let mut s = deterministic();
+        s.ocp.solver = SolverKind::Sqp;
+        s.ocp.sqp.mode = SqpMode::Rti;
+        FEEDBACKS.with_borrow_mut(|r| r.clear());
+        let cycles = run::<O, SplitTwin<O>>(s, scene);
+        let solves = cycles.iter().filter(|c| c.info.solved).count();
+        let records = FEEDBACKS.with_borrow(|r| r.clone());
+        let moved = records.iter().filter(|r| r.moved > 0.0).count();
+        let largest_move = records.iter().map(|r| r.moved).fold(0.0, f64::max);
+        let worst = records.iter().map(|r| r.primal).fold(0.0, f64::max);
+        let ratio = records
+            .iter()
+            .map(|r| r.primal / r.moved.max(1e-12))
+            .fold(0.0, f64::max);
+        println!(
+            "{} {scene:?}: {solves} solves, {} prepared, {moved} of them from another start than predicted (largest change {largest_move:.1e}); largest difference to the unprepared step {worst:.1e}, relative to the start's change {ratio:.1e}",
+            O::NAME,
+            records.len(),
+        );
+        assert!(
+            records.len() + 1 >= solves,
+            "{} of {solves} solves prepared",
+            records.len()
+        );
+        assert!(moved > 0, "no feedback had a start of its own");
+        if O::NAME == "decomposed" {
+            assert!(
+                worst <= 1e-9,
+                "the prepared step differs from the unprepared one by {worst}"
+            );
+        } else {
+            assert!(
+                ratio <= 1e-3,
+                "the prepared step differs by {ratio} times the start's change"
+            );
+        }
+    }
+}
+
+static BACKGROUND_SOLVES: AtomicUsize = AtomicUsize::new(0);
+static BACKGROUND_PREPARED: AtomicUsize = AtomicUsize::new(0);
+
+/// The SQP, counting its solves and those that used a preparation.
+struct Counted<O: Ocp>(SqpSolver<O>);
+
+impl<O: Ocp> OcpSolver<O> for Counted<O> {
+    fn build(ocp: O, settings: &OcpSettings) -> nmpc_ocp::Result<Self> {
+        Ok(Self(SqpSolver::new(ocp, settings)?))
+    }
+
+    fn ocp(&self) -> &O {
+        OcpSolver::ocp(&self.0)
+    }
+
+    fn ocp_mut(&mut self) -> &mut O {
+        OcpSolver::ocp_mut(&mut self.0)
+    }
+
+    fn point(&self) -> &Point {
+        OcpSolver::point(&self.0)
+    }
+
+    fn ocp_and_point_mut(&mut self) -> (&O, &mut Point) {
+        OcpSolver::ocp_and_point_mut(&mut self.0)
+    }
+
+    fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
+        BACKGROUND_SOLVES.fetch_add(1, Ordering::Relaxed);
+        OcpSolver::solve(&mut self.0, warm, deadline)
+    }
+
+    fn prepares(&self) -> bool {
+        OcpSolver::prepares(&self.0)
+    }
+
+    fn prepare(&mut self) {
+        OcpSolver::prepare(&mut self.0);
+    }
+
+    fn solve_prepared(&mut self, deadline: Option<Instant>) -> SolveReport {
+        let before = self.0.prepared_solves();
+        let report = OcpSolver::solve_prepared(&mut self.0, deadline);
+        BACKGROUND_SOLVES.fetch_add(1, Ordering::Relaxed);
+        if self.0.prepared_solves() > before {
+            BACKGROUND_PREPARED.fetch_add(1, Ordering::Relaxed);
+        }
+        report
+    }
+}
+
+/// Background mode prepares too: the solver thread runs the preparation of the next solve right
+/// after it publishes a plan, from that plan at its control horizon, and the next solve, started
+/// from the state `step()` reports there, is a feedback phase. The paper's motion next to the
+/// sphere in real time (a step every 4 ms of wall time, the default 30 ms deadline); a solve
+/// whose start moved off the control horizon's grid (a late plan on a loaded machine) is an
+/// unprepared one, so at least half of them, not all, must be prepared.
+#[test]
+fn background_mode_prepares_the_real_time_iteration() {
+    let robot = nmpc_kinematics::Robot::staubli_tx2_90();
+    let mut s = ControllerSettings::default();
+    s.ocp.solver = SolverKind::Sqp;
+    s.ocp.sqp.mode = SqpMode::Rti;
+    let q0 = start_q(&robot, START_Z);
+    let c = Nmpc::<nmpc_ocp::Problem, Counted<nmpc_ocp::Problem>>::new(robot.clone(), s, &q0).unwrap();
+    let mut engine = nmpc_ocp::background::Background::new(c).unwrap();
+    engine.reset(0.0, &q0).unwrap();
+    engine.set_goal(&goal_pose(START_Z), T0, Some(DURATION)).unwrap();
+    let p = engine.reference().wrist_point(&robot, 1.25);
+    let radial = Vector3::new(p.x, p.y, 0.0).normalize();
+    engine
+        .set_obstacles(0.0, &[(p + radial * 0.05, Vector3::zeros(), 0.05)])
+        .unwrap();
+    let h = 0.004;
+    let start = Instant::now();
+    let mut q = q0;
+    let mut error: f64 = 0.0;
+    for i in 0..(3.0 / h) as usize {
+        let due = start + std::time::Duration::from_secs_f64(i as f64 * h);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        let (cmd, info, _) = engine.step(i as f64 * h, Some(&q)).unwrap();
+        q = cmd;
+        error = info.position_error;
+    }
+    drop(engine);
+    let (solves, prepared) = (
+        BACKGROUND_SOLVES.load(Ordering::Relaxed),
+        BACKGROUND_PREPARED.load(Ordering::Relaxed),
+    );
+    println!("background, rti: {solves} solves, {prepared} of them prepared; position error at 3 s {error:.2e} m");
+    assert!(solves >= 30, "only {solves} solves");
+    assert!(2 * prepared >= solves, "{prepared} of {solves} solves prepared");
+}
+
+/// The latency model ([`Nmpc::simulate_latency`]) prepares too: the preparation follows the
+/// feedback on the simulated solver, and the next solve starts when both are done. Every solve
+/// after the first is prepared, and the largest position error next to the sphere stays below
+/// 5 mm (3.0 mm measured).
+#[test]
+fn the_latency_model_prepares_the_real_time_iteration() {
+    let robot = nmpc_kinematics::Robot::staubli_tx2_90();
+    let mut s = deterministic();
+    s.ocp.solver = SolverKind::Sqp;
+    s.ocp.sqp.mode = SqpMode::Rti;
+    let q0 = start_q(&robot, START_Z);
+    let mut c = Nmpc::<nmpc_ocp::Problem>::new(robot, s, &q0).unwrap();
+    c.simulate_latency(true);
+    c.set_goal(&goal_pose(START_Z), T0, Some(DURATION)).unwrap();
+    let h = c.settings().cycle;
+    let (mut q, mut solves, mut worst) = (q0, 0, 0.0f64);
+    for i in 0..(3.0 / h).round() as usize {
+        let (cmd, info) = c.step(i as f64 * h, &q).unwrap();
+        q = cmd;
+        solves += usize::from(info.solved);
+        worst = worst.max(info.position_error);
+    }
+    let prepared = match c.solver() {
+        nmpc_ocp::Backend::Sqp(s) => s.prepared_solves(),
+        nmpc_ocp::Backend::Ipopt(_) => 0,
+    };
+    println!("latency model, rti: {solves} solves adopted, {prepared} prepared; largest position error {worst:.2e} m");
+    assert!(solves > 50, "only {solves} solves adopted");
+    assert!(prepared + 1 >= solves, "{prepared} of {solves} solves prepared");
+    assert!(worst < 5e-3, "largest position error {worst} m");
 }

@@ -15,6 +15,11 @@
 //! * **Globalisation** (`converged`): a backtracking line search on the exact L1 merit function
 //!   `f + ν Σ_r viol_r`, with `ν` kept above the largest row multiplier; the multipliers move by
 //!   the same step. `rti` takes the full step of one QP.
+//! * **The real-time iteration's two phases** (`rti`). The preparation
+//!   ([`OcpSolver::prepare`]), after the previous feedback, at the predicted instance: the
+//!   Jacobian, the Hessian and the QP's matrices. The feedback ([`OcpSolver::solve_prepared`]),
+//!   at the actual instance: the rows, the gradient and the bounds at the point with the actual
+//!   initial state and first input, one QP, the full step (`docs/ocp.md`).
 //! * **Termination** (`converged`) as IPOPT's: the scaled optimality error
 //!   `max(dual / s_d, primal, compl / s_d) ≤ tol` with IPOPT's `s_d` (`s_max = 100`), and the
 //!   unscaled dual, primal and complementarity errors within IPOPT's `dual_inf_tol` (1),
@@ -35,6 +40,17 @@ use nmpc_qp::{OcpQp, Settings as QpSettings, Solution, Status as QpStatus, Works
 use regularize::Regularizer;
 use staging::{Home, Staging};
 use std::time::Instant;
+
+/// The report of a solve that began at `start`.
+fn report(status: SolveStatus, iterations: u32, objective: f64, start: Instant) -> SolveReport {
+    SolveReport {
+        status,
+        ipopt_status: 0,
+        iterations,
+        objective,
+        seconds: start.elapsed().as_secs_f64(),
+    }
+}
 
 /// The stage of every variable and the interval of every dynamics row of an OCP ([`staging`]).
 #[derive(Debug, Clone)]
@@ -138,6 +154,13 @@ pub struct SqpSolver<O> {
     qp_iterations: usize,
     /// QPs solved with a projected Hessian since the solver was built.
     projected_qps: usize,
+    /// `rti`: the QP's matrices are those of the point, for the pattern of fixed variables of
+    /// the parts ([`OcpSolver::prepare`]).
+    prepared: bool,
+    /// Wall time of the last preparation phase.
+    preparation_seconds: f64,
+    /// Solves that used a preparation since the solver was built.
+    prepared_solves: usize,
 }
 
 impl<O: Nlp + Staged> SqpSolver<O> {
@@ -215,12 +238,25 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             nu: 0.0,
             qp_iterations: 0,
             projected_qps: 0,
+            prepared: false,
+            preparation_seconds: 0.0,
+            prepared_solves: 0,
         })
     }
 
     /// QP iterations of the last solve (all its SQP iterations together).
     pub fn qp_iterations(&self) -> usize {
         self.qp_iterations
+    }
+
+    /// Wall time of the last preparation phase of a real-time iteration, in seconds.
+    pub fn preparation_seconds(&self) -> f64 {
+        self.preparation_seconds
+    }
+
+    /// Solves that used a preparation (their feedback phase only) since the solver was built.
+    pub fn prepared_solves(&self) -> usize {
+        self.prepared_solves
     }
 
     /// QPs solved with a projected Hessian (`hessian = "projected"`) since the solver was built.
@@ -309,10 +345,9 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         (dual.max(compl) / s_d, dual, primal, compl)
     }
 
-    /// One solve (module docs).
-    fn run(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
-        let start = Instant::now();
-        self.qp_iterations = 0;
+    /// Reads the instance's bounds and fixed variables, and clamps the point into the bounds
+    /// (a fixed variable takes its value). False when the point is not finite.
+    fn load(&mut self) -> bool {
         {
             let [x_l, x_u, g_l, g_u] = &mut self.bounds;
             self.ocp.bounds(x_l, x_u, g_l, g_u);
@@ -322,19 +357,21 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             self.fixed[v] = x_l[v] == x_u[v];
             self.point.x[v] = self.point.x[v].clamp(x_l[v], x_u[v].max(x_l[v]));
         }
+        self.point.x.iter().all(|v| v.is_finite())
+    }
+
+    /// One solve (module docs).
+    fn run(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
+        let start = Instant::now();
+        self.qp_iterations = 0;
+        self.prepared = false;
+        let finite = self.load();
         if !warm {
             self.point.z_l.fill(0.0);
             self.point.z_u.fill(0.0);
             self.point.lambda.fill(0.0);
         }
-        let report = |status, iterations, objective, start: Instant| SolveReport {
-            status,
-            ipopt_status: 0,
-            iterations,
-            objective,
-            seconds: start.elapsed().as_secs_f64(),
-        };
-        if !self.point.x.iter().all(|v| v.is_finite()) {
+        if !finite {
             return report(SolveStatus::Failed, 0, f64::NAN, start);
         }
         self.prepare_parts();
@@ -375,6 +412,75 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                 Err(status) => return report(status, iterations, self.at.f, start),
             }
         }
+    }
+
+    /// The preparation phase of a real-time iteration ([`OcpSolver::prepare`]): the Jacobian and
+    /// the Hessian at the point, for the current instance, written into the QP's matrices.
+    fn prepare_matrices(&mut self) {
+        let start = Instant::now();
+        self.prepared = false;
+        if self.mode == SqpMode::Rti && self.load() {
+            self.prepare_parts();
+            self.ocp.jacobian_values(&self.point.x, &mut self.jac);
+            let lambda = if self.hessian == SqpHessian::Cost {
+                self.qp_point.lambda.fill(0.0);
+                &self.qp_point.lambda
+            } else {
+                &self.point.lambda
+            };
+            self.ocp.hessian_values(&self.point.x, 1.0, lambda, &mut self.hess);
+            if let Some(parts) = self.parts.as_mut() {
+                parts.staging.fill_matrices(&mut parts.qp, &self.jac, &self.hess, 0.0);
+                self.prepared = true;
+            }
+        }
+        self.preparation_seconds = start.elapsed().as_secs_f64();
+    }
+
+    /// The feedback phase of a real-time iteration ([`OcpSolver::solve_prepared`]): the rows,
+    /// the gradient and the bounds at the point with the instance's fixed variables (its
+    /// initial state and first input), the prepared matrices, one QP, the full step. Without a
+    /// preparation for this pattern of fixed variables, an unprepared solve.
+    fn feedback(&mut self, deadline: Option<Instant>) -> SolveReport {
+        let start = Instant::now();
+        let prepared = std::mem::take(&mut self.prepared);
+        if !(prepared && self.load() && self.parts.as_ref().is_some_and(|p| p.staging.fixes(&self.fixed))) {
+            return self.run(true, deadline);
+        }
+        self.qp_iterations = 0;
+        self.prepared_solves += 1;
+        Self::evaluate(&mut self.ocp, &self.point.x, &mut self.at);
+        let Some(parts) = self.parts.as_mut() else {
+            return report(SolveStatus::Failed, 0, f64::NAN, start);
+        };
+        let bounds = [&self.bounds[0][..], &self.bounds[1], &self.bounds[2], &self.bounds[3]];
+        parts
+            .staging
+            .fill_vectors(&mut parts.qp, &self.point.x, bounds, &self.at.grad, &self.at.g);
+        let status = nmpc_qp::solve_until(&mut parts.ws, &parts.qp, &mut parts.sol, deadline);
+        self.qp_iterations = parts.ws.info().iterations;
+        match status {
+            QpStatus::Solved => parts.staging.read(&parts.sol, &mut self.dx, &mut self.qp_point),
+            QpStatus::NotPositiveDefinite | QpStatus::NumericalTrouble | QpStatus::MaxIterations => {
+                // The prepared QP is not strictly convex: the QP of an unprepared iteration, with
+                // its fall-backs, at this point.
+                self.ocp.jacobian_values(&self.point.x, &mut self.jac);
+                if let Err(status) = self.solve_qp(deadline, false) {
+                    return report(status, 1, self.at.f, start);
+                }
+            }
+            QpStatus::DeadlineHit => return report(SolveStatus::DeadlineHit, 1, self.at.f, start),
+            QpStatus::PrimalInfeasible => return report(SolveStatus::Infeasible, 1, self.at.f, start),
+            _ => return report(SolveStatus::Failed, 1, self.at.f, start),
+        }
+        let (x_l, x_u) = (&self.bounds[0], &self.bounds[1]);
+        for v in 0..self.dx.len() {
+            self.point.x[v] = (self.point.x[v] + self.dx[v]).clamp(x_l[v], x_u[v].max(x_l[v]));
+        }
+        self.point.lambda.copy_from_slice(&self.qp_point.lambda);
+        self.point.z_l.copy_from_slice(&self.qp_point.z_l);
+        self.point.z_u.copy_from_slice(&self.qp_point.z_u);
+        report(SolveStatus::Converged, 1, self.at.f, start)
     }
 
     /// `dxᵀ H dx` with the Hessian `hess` (lower triangle in the NLP's pattern).
@@ -569,18 +675,37 @@ impl<O: HorizonOcp + Nlp + Staged> OcpSolver<O> for SqpSolver<O> {
     }
 
     fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
+        self.guarded(|s| s.run(warm, deadline))
+    }
+
+    fn prepares(&self) -> bool {
+        self.mode == SqpMode::Rti
+    }
+
+    fn prepare(&mut self) {
+        // A panic leaves nothing prepared; the next solve is then an unprepared one.
+        let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.prepare_matrices()));
+        if done.is_err() {
+            self.prepared = false;
+        }
+    }
+
+    fn solve_prepared(&mut self, deadline: Option<Instant>) -> SolveReport {
+        self.guarded(|s| s.feedback(deadline))
+    }
+}
+
+impl<O> SqpSolver<O> {
+    /// `solve` with a panic in an evaluation ended as IPOPT's callback boundary ends it; the
+    /// next solve starts again from the point, which a panic leaves finite or is refused.
+    fn guarded(&mut self, solve: impl FnOnce(&mut Self) -> SolveReport) -> SolveReport {
         let start = Instant::now();
-        // A panic in an evaluation ends the solve as IPOPT's callback boundary ends it; the next
-        // solve starts again from the point, which a panic leaves finite or is refused.
-        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run(warm, deadline))) {
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| solve(self))) {
             Ok(report) => report,
-            Err(_) => SolveReport {
-                status: SolveStatus::CallbackPanicked,
-                ipopt_status: 0,
-                iterations: 0,
-                objective: f64::NAN,
-                seconds: start.elapsed().as_secs_f64(),
-            },
+            Err(_) => {
+                self.prepared = false;
+                report(SolveStatus::CallbackPanicked, 0, f64::NAN, start)
+            }
         }
     }
 }

@@ -317,25 +317,19 @@ impl Staging {
         hess: &[f64],
         delta: f64,
     ) {
-        let [x_l, x_u, g_l, g_u] = bounds;
-        let finite = |b: f64| {
-            if b <= -INFINITY * 0.5 {
-                f64::NEG_INFINITY
-            } else if b >= INFINITY * 0.5 {
-                f64::INFINITY
-            } else {
-                b
-            }
-        };
+        self.fill_matrices(qp, jac, hess, delta);
+        self.fill_vectors(qp, x, bounds, grad, g);
+    }
+
+    /// The matrices of [`fill`](Self::fill): the dynamics, the rows' Jacobian and the Hessian
+    /// (the preparation phase of a real-time iteration). No allocation.
+    pub(crate) fn fill_matrices(&self, qp: &mut OcpQp, jac: &[f64], hess: &[f64], delta: f64) {
         for st in &mut qp.stages {
             st.a.fill(0.0);
             st.b.fill(0.0);
-            st.b_off.fill(0.0);
             st.q_xx.fill(0.0);
             st.s_xu.fill(0.0);
             st.r_uu.fill(0.0);
-            st.q.fill(0.0);
-            st.r.fill(0.0);
             st.c.fill(0.0);
             st.d.fill(0.0);
             st.q_xx.fill_diagonal(delta);
@@ -365,6 +359,26 @@ impl Staging {
                     _ => st.r_uu[(i, j)] += hess[e],
                 }
             }
+        }
+    }
+
+    /// The vectors of [`fill`](Self::fill) at `x`: the gradient, the rows' residuals and the
+    /// bounds (the feedback phase of a real-time iteration). No allocation.
+    pub(crate) fn fill_vectors(&self, qp: &mut OcpQp, x: &[f64], bounds: [&[f64]; 4], grad: &[f64], g: &[f64]) {
+        let [x_l, x_u, g_l, g_u] = bounds;
+        let finite = |b: f64| {
+            if b <= -INFINITY * 0.5 {
+                f64::NEG_INFINITY
+            } else if b >= INFINITY * 0.5 {
+                f64::INFINITY
+            } else {
+                b
+            }
+        };
+        for st in &mut qp.stages {
+            st.b_off.fill(0.0);
+            st.q.fill(0.0);
+            st.r.fill(0.0);
         }
         for (r, t) in self.rows.iter().enumerate() {
             match *t {
