@@ -9,8 +9,9 @@
 //!   has queued, and the highest plan id it has decided on ([`CycleController::seen`]);
 //! * the solver thread reads the latest snapshot at `t_s`, predicts the command state at
 //!   `t0 = max(t_s + lead, t0_base + control_horizon)` on the plan the arm will be following
-//!   then (`lead` covers one solve at its deadline, rounded up to the cycle, plus a cycle), solves
-//!   from it, and publishes the [`Plan`]. A new set-up does not wait for the control horizon: it
+//!   then (`lead` covers one solve at its deadline, rounded up to the cycle, plus a cycle; the
+//!   cycle half's limit envelope run ahead on that plan, `predict_through`), solves from it, and
+//!   publishes the [`Plan`]. A new set-up does not wait for the control horizon: it
 //!   is solved for at once, at `t0 = t_s + lead`.
 //! * `step()` queues a published plan when it was predicted from the plan being followed and is
 //!   for the current or the staged set-up, and adopts it when the next command time reaches its
@@ -51,6 +52,7 @@
 //! previous set-up until it adopts the first plan of the new epoch; anything replaced is dropped
 //! inside a later set-up call, never inside `step()`. `reset` waits (up to 5 s) for the first plan.
 
+use crate::envelope::LimitEnvelope;
 use crate::{
     Budget, CommandState, Controller, CycleController, Error, HorizonOcp, Nmpc, OcpSolver, Plan, Setup, StepInfo, flags,
 };
@@ -200,7 +202,9 @@ impl Background {
         let fine = settings.ocp.dt * settings.ocp.intervals as f64;
         let budget = settings.solve_deadline.min(0.5 * fine);
         let solve_lead = ((budget / settings.cycle).ceil() + 1.0) * settings.cycle;
+        let ahead = crate::nmpc::cycle_envelope(controller.robot(), &settings)?;
         let worker = Worker {
+            ahead,
             lead: solve_lead,
             control_horizon: settings.control_horizon,
             cycle: settings.cycle,
@@ -486,6 +490,8 @@ struct Worker<O: HorizonOcp, S: OcpSolver<O>> {
     lead: f64,
     control_horizon: f64,
     cycle: f64,
+    /// The cycle half's limit envelope, run ahead on the followed plan to predict a start.
+    ahead: LimitEnvelope,
 }
 
 impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
@@ -596,7 +602,9 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
         if t0 <= s.t {
             return None;
         }
-        base.predict(&s, t0).map(|start| (start, Budget::Deadline))
+        let base_id = base.id();
+        let base = self.history.iter().find(|p| p.id() == base_id)?;
+        predict_through(&mut self.ahead, base, &s, t0, self.cycle).map(|start| (start, Budget::Deadline))
     }
 
     /// After a miss the arm rests off the goal's time-indexed reference: plan the goal again from
@@ -661,4 +669,46 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Worker<O, S> {
         }
         true
     }
+}
+
+/// The start at `t0` of a solve from the command state `now` following `base`: where the cycle
+/// half will command the arm at `t0` if no other plan arrives before. The plan's own state there
+/// ([`Plan::predict`]), with the planned joints replaced by the limit envelope `ahead` run from
+/// `now` on the plan to `t0` as the cycle half runs it (their limits are per joint, so the arm
+/// joints' run does not depend on the wrist's). Where the envelope cannot follow the plan, the
+/// plan's state is not where the arm will be, in velocity and acceleration too, and every plan
+/// started from the wrong state: the envelope spliced each one, departed again, and the arm
+/// never settled (measured: the paper's motion next to a sphere, 0.10–0.23 m off the goal from
+/// 2 s to 4 s, `q_3` on the mirrored elbow branch; with the envelope run ahead, 1.6e-7 m at
+/// 3.6 s; `tests/sqp.rs`, `background_mode_reaches_the_goal_next_to_the_sphere`). It needs the
+/// state `now` to follow `base`; else the plan's own state.
+fn predict_through(
+    ahead: &mut LimitEnvelope,
+    base: &Plan,
+    now: &CommandState,
+    t0: f64,
+    cycle: f64,
+) -> Option<CommandState> {
+    let mut start = base.predict(now, t0)?;
+    if now.plan != base.id() {
+        return Some(start);
+    }
+    ahead.set_state(&now.q, &now.v, &now.a);
+    let mut t = now.t;
+    while t + 0.5 * cycle < t0 {
+        t += cycle;
+        let (q, v, a) = base.joints_at(t)?;
+        ahead.step_with_acceleration(&q, &v, &a);
+    }
+    let joints = match base.wrist {
+        crate::Wrist::Orientation => 3,
+        crate::Wrist::Planned => 6,
+    };
+    let (q, v, a) = (ahead.position(), ahead.velocity(), ahead.acceleration());
+    for i in 0..joints {
+        start.q[i] = q[i];
+        start.v[i] = v[i];
+        start.a[i] = a[i];
+    }
+    Some(start)
 }

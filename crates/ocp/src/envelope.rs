@@ -264,6 +264,19 @@ impl LimitEnvelope {
         Ok(())
     }
 
+    /// Puts the joints in the state `(q, v, a)` of a command stream (another envelope's, to run
+    /// it ahead): its positions, velocities and accelerations, taken as they are.
+    pub(crate) fn set_state(&mut self, q: &Vector6<f64>, v: &Vector6<f64>, a: &Vector6<f64>) {
+        for (i, joint) in self.joints.iter_mut().enumerate() {
+            *joint = Joint {
+                q: q[i],
+                v: v[i],
+                a: a[i],
+            };
+        }
+        self.last_target = [None; JOINTS];
+    }
+
     /// The last commanded positions, rad.
     pub fn position(&self) -> Vector6<f64> {
         Vector6::from_fn(|i, _| self.joints[i].q)

@@ -593,14 +593,20 @@ impl<O: Ocp> OcpSolver<O> for Counted<O> {
     }
 }
 
-/// Background mode prepares too: the solver thread runs the preparation of the next solve right
-/// after it publishes a plan, from that plan at its control horizon, and the next solve, started
-/// from the state `step()` reports there, is a feedback phase. The paper's motion next to the
-/// sphere in real time (a step every 4 ms of wall time, the default 30 ms deadline); a solve
-/// whose start moved off the control horizon's grid (a late plan on a loaded machine) is an
-/// unprepared one, so at least half of them, not all, must be prepared.
+/// Background mode in real time (a step every 4 ms of wall time, the default 30 ms deadline):
+/// the paper's motion next to a sphere tangent to its path, with the SQP's real-time iteration.
+/// * **It reaches the goal**, to 1 mm at 4 s. The solver thread starts each plan a lead ahead,
+///   from where the cycle half will command the arm then: its limit envelope run ahead on the
+///   followed plan (`background::predict_through`). From the plan's own state instead, the
+///   envelope departed from every plan, `q_3` crossed to the mirrored elbow branch, and the arm
+///   swung 0.10–0.23 m off the goal from 2 s to 4 s (2026-12-18; the synchronous controller and
+///   the latency model reached it).
+/// * **It prepares**: the solver thread runs the preparation of the next solve right after it
+///   publishes a plan, and the next solve is a feedback phase. A solve whose start moved off the
+///   control horizon's grid (a late plan on a loaded machine) is an unprepared one, so at least
+///   half of them, not all, must be prepared.
 #[test]
-fn background_mode_prepares_the_real_time_iteration() {
+fn background_mode_reaches_the_goal_next_to_the_sphere_and_prepares() {
     let robot = nmpc_kinematics::Robot::staubli_tx2_90();
     let mut s = ControllerSettings::default();
     s.ocp.solver = SolverKind::Sqp;
@@ -617,9 +623,8 @@ fn background_mode_prepares_the_real_time_iteration() {
         .unwrap();
     let h = 0.004;
     let start = Instant::now();
-    let mut q = q0;
-    let mut error: f64 = 0.0;
-    for i in 0..(3.0 / h) as usize {
+    let (mut q, mut error) = (q0, 0.0);
+    for i in 0..(4.0 / h) as usize {
         let due = start + std::time::Duration::from_secs_f64(i as f64 * h);
         if let Some(wait) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
@@ -627,13 +632,22 @@ fn background_mode_prepares_the_real_time_iteration() {
         let (cmd, info, _) = engine.step(i as f64 * h, Some(&q)).unwrap();
         q = cmd;
         error = info.position_error;
+        if i % 100 == 0 {
+            println!(
+                "t {:.1} s: position error {error:.2e} m, flags {:#x}, q {:.3?}",
+                i as f64 * h,
+                info.flags,
+                q.as_slice()
+            );
+        }
     }
     drop(engine);
     let (solves, prepared) = (
         BACKGROUND_SOLVES.load(Ordering::Relaxed),
         BACKGROUND_PREPARED.load(Ordering::Relaxed),
     );
-    println!("background, rti: {solves} solves, {prepared} of them prepared; position error at 3 s {error:.2e} m");
+    println!("background, rti: {solves} solves, {prepared} of them prepared; position error at 4 s {error:.2e} m");
+    assert!(error < 1e-3, "position error at 4 s: {error} m");
     assert!(solves >= 30, "only {solves} solves");
     assert!(2 * prepared >= solves, "{prepared} of {solves} solves prepared");
 }
