@@ -298,6 +298,8 @@ mod tests {
             ("[ocp]\nintervalls = 3", "intervalls"),
             ("[controller]\ncycle = \"fast\"", "cycle"),
             ("[controller]\ncontrol_horizon = 0.001", "controller.control_horizon"),
+            // Within half an interval of the default 10 ms grid: no authority (ControllerSettings).
+            ("[controller]\ncontrol_horizon = 0.004", "controller.control_horizon"),
             ("mode = \"sometimes\"", "sometimes"),
             ("[robot]\nfile = \"missing.toml\"", "missing.toml"),
             ("[robot]\nfile = \"x.toml\"\nname = \"y\"", "name"),
@@ -310,5 +312,13 @@ mod tests {
             let message = Config::from_toml(text, Path::new(".")).unwrap_err().to_string();
             assert!(message.contains(field), "{text:?}: {message:?} does not name {field}");
         }
+    }
+
+    /// Re-solving every robot cycle is accepted on a grid fine enough for it.
+    #[test]
+    fn a_solve_every_cycle_needs_a_fine_grid() {
+        let text = "[controller]\ncontrol_horizon = 0.004\n[ocp]\ndt = 0.004\nintervals = 25";
+        let config = Config::from_toml(text, Path::new(".")).unwrap();
+        assert_eq!(config.controller.control_horizon, 0.004);
     }
 }

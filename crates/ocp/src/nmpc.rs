@@ -160,6 +160,24 @@ impl ControllerSettings {
                 ),
             );
         }
+        // The first input is fixed to continue the executed command (`Problem::fix_first_input`):
+        // the command's velocity over the first half interval is then its B-spline between
+        // `u_{-1}` and `u_0`, both fixed by the command state. A plan re-solved within that half
+        // is never followed past it, so the acceleration never changes and the arm never leaves
+        // rest (measured: 4.2 with the RTI at a 4 ms control horizon and `dt` = 10 ms stayed at
+        // its start, 0.73 m off the goal at 3.5 s; `docs/ocp.md`).
+        if self.control_horizon <= 0.5 * self.ocp.dt + 1e-12 {
+            return bad(
+                "controller.control_horizon",
+                format!(
+                    "{} s must exceed half an OCP interval ({} s): every solve fixes the first input, \
+                     which alone commands the first half interval, so shorter re-solves never change \
+                     the motion; re-solving every robot cycle needs ocp.dt below twice the cycle",
+                    self.control_horizon,
+                    0.5 * self.ocp.dt
+                ),
+            );
+        }
         let horizon = self.ocp.dt * self.ocp.intervals as f64;
         if self.control_horizon > horizon - self.cycle + 1e-12 {
             return bad(
