@@ -157,8 +157,6 @@ pub struct SqpSolver<O> {
     /// `rti`: the QP's matrices are those of the point, for the pattern of fixed variables of
     /// the parts ([`OcpSolver::prepare`]).
     prepared: bool,
-    /// Wall time of the last preparation phase.
-    preparation_seconds: f64,
     /// Solves that used a preparation since the solver was built.
     prepared_solves: usize,
 }
@@ -239,7 +237,6 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             qp_iterations: 0,
             projected_qps: 0,
             prepared: false,
-            preparation_seconds: 0.0,
             prepared_solves: 0,
         })
     }
@@ -247,11 +244,6 @@ impl<O: Nlp + Staged> SqpSolver<O> {
     /// QP iterations of the last solve (all its SQP iterations together).
     pub fn qp_iterations(&self) -> usize {
         self.qp_iterations
-    }
-
-    /// Wall time of the last preparation phase of a real-time iteration, in seconds.
-    pub fn preparation_seconds(&self) -> f64 {
-        self.preparation_seconds
     }
 
     /// Solves that used a preparation (their feedback phase only) since the solver was built.
@@ -417,7 +409,6 @@ impl<O: Nlp + Staged> SqpSolver<O> {
     /// The preparation phase of a real-time iteration ([`OcpSolver::prepare`]): the Jacobian and
     /// the Hessian at the point, for the current instance, written into the QP's matrices.
     fn prepare_matrices(&mut self) {
-        let start = Instant::now();
         self.prepared = false;
         if self.mode == SqpMode::Rti && self.load() {
             self.prepare_parts();
@@ -434,7 +425,6 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                 self.prepared = true;
             }
         }
-        self.preparation_seconds = start.elapsed().as_secs_f64();
     }
 
     /// The feedback phase of a real-time iteration ([`OcpSolver::solve_prepared`]): the rows,
@@ -473,14 +463,26 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             QpStatus::PrimalInfeasible => return report(SolveStatus::Infeasible, 1, self.at.f, start),
             _ => return report(SolveStatus::Failed, 1, self.at.f, start),
         }
+        self.trial_point(1.0);
+        std::mem::swap(&mut self.point.x, &mut self.trial_x);
+        self.take_qp_multipliers();
+        report(SolveStatus::Converged, 1, self.at.f, start)
+    }
+
+    /// `trial_x = x + α dx`, clamped into the bounds.
+    fn trial_point(&mut self, alpha: f64) {
         let (x_l, x_u) = (&self.bounds[0], &self.bounds[1]);
         for v in 0..self.dx.len() {
-            self.point.x[v] = (self.point.x[v] + self.dx[v]).clamp(x_l[v], x_u[v].max(x_l[v]));
+            self.trial_x[v] = (self.point.x[v] + alpha * self.dx[v]).clamp(x_l[v], x_u[v].max(x_l[v]));
         }
+    }
+
+    /// The QP's multipliers become the point's: the full dual step (they belong to the new
+    /// linearisation, whatever the primal step length).
+    fn take_qp_multipliers(&mut self) {
         self.point.lambda.copy_from_slice(&self.qp_point.lambda);
         self.point.z_l.copy_from_slice(&self.qp_point.z_l);
         self.point.z_u.copy_from_slice(&self.qp_point.z_u);
-        report(SolveStatus::Converged, 1, self.at.f, start)
     }
 
     /// `dxᵀ H dx` with the Hessian `hess` (lower triangle in the NLP's pattern).
@@ -519,13 +521,10 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             let step = self.dx.iter().fold(0.0f64, |a, d| a.max(d.abs()));
             eprintln!("    alpha {alpha:.2e} |dx| {step:.2e}");
         }
-        // The new point: the primal step of the line search, and the QP's multipliers (the full
-        // dual step: they belong to the new linearisation, whatever the primal step length).
+        // The new point: the primal step of the line search, and the QP's multipliers.
         std::mem::swap(&mut self.point.x, &mut self.trial_x);
         std::mem::swap(&mut self.at, &mut self.trial);
-        self.point.lambda.copy_from_slice(&self.qp_point.lambda);
-        self.point.z_l.copy_from_slice(&self.qp_point.z_l);
-        self.point.z_u.copy_from_slice(&self.qp_point.z_u);
+        self.take_qp_multipliers();
         self.ocp.jacobian_values(&self.point.x, &mut self.jac);
         Ok(())
     }
@@ -624,10 +623,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         let slope: f64 = self.at.grad.iter().zip(&self.dx).map(|(g, d)| g * d).sum::<f64>() - self.nu * viol;
         let mut alpha = 1.0;
         loop {
-            let (x_l, x_u) = (&self.bounds[0], &self.bounds[1]);
-            for v in 0..self.dx.len() {
-                self.trial_x[v] = (self.point.x[v] + alpha * self.dx[v]).clamp(x_l[v], x_u[v].max(x_l[v]));
-            }
+            self.trial_point(alpha);
             Self::evaluate(&mut self.ocp, &self.trial_x, &mut self.trial);
             if self.mode == SqpMode::Rti {
                 return alpha;
