@@ -177,7 +177,7 @@ impl Workspace {
             } else {
                 st.pi.fill(0.0);
             }
-            constraint_values(&st.idxb, &st.dct, st.w.as_slice(), st.cval.as_mut_slice());
+            constraint_values(&st.idxb, &st.dct, &st.dct_sp, st.w.as_slice(), st.cval.as_mut_slice());
             for j in 0..st.ns {
                 let i = st.idxs[j];
                 let (l, u) = match warm {
@@ -282,7 +282,14 @@ impl Workspace {
                     phi -= st.lam_u[i] * st.ub[i];
                 }
             }
-            add_constraint_transpose(&st.idxb, &st.dct, -1.0, st.dc.as_slice(), st.gh.as_mut_slice());
+            add_constraint_transpose(
+                &st.idxb,
+                &st.dct,
+                &st.dct_sp,
+                -1.0,
+                st.dc.as_slice(),
+                st.gh.as_mut_slice(),
+            );
             res = res.max(norm_inf(st.gh.as_slice()));
             for j in 0..st.ns {
                 let i = st.idxs[j];

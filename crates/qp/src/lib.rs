@@ -33,6 +33,7 @@
 
 #![deny(missing_docs)]
 
+mod colsparse;
 pub mod dims;
 pub mod ipm;
 pub mod kkt;
@@ -47,6 +48,7 @@ pub mod status;
 pub mod step;
 pub mod workspace;
 
+pub use colsparse::SPARSE_DENSITY;
 pub use dims::{Dims, StageDims};
 pub use ipm::{solve, solve_until};
 pub use kkt::{KktResiduals, kkt_residuals};

@@ -13,6 +13,7 @@
 
 use nalgebra::DMatrix;
 
+use crate::colsparse::ColSparse;
 use crate::linalg::{dot, gemv_block, gemv_t_block, norm_inf};
 use crate::problem::OcpQp;
 use crate::workspace::{HARD, StageWork, Workspace};
@@ -44,6 +45,7 @@ impl Workspace {
             ineq: 1.0,
         };
         let mut n_ineq = 0;
+        let sparse = self.settings.sparse_kernels;
         for (k, (st, data)) in self.stages.iter_mut().zip(&qp.stages).enumerate() {
             let (nu, nx) = (st.nu, st.nx);
             for j in 0..nu {
@@ -65,6 +67,7 @@ impl Workspace {
             st.ba.columns_mut(0, nu).copy_from(&data.b);
             st.ba.columns_mut(nu, nx).copy_from(&data.a);
             st.ba.transpose_to(&mut st.bat);
+            st.ba_sp.load(&st.ba, sparse);
             st.b_off.copy_from(&data.b_off);
             for r in 0..st.ng {
                 for j in 0..nu {
@@ -74,6 +77,7 @@ impl Workspace {
                     st.dct[(nu + j, r)] = data.c[(r, j)];
                 }
             }
+            st.dct_sp.load(&st.dct, sparse);
             for i in 0..st.lb.len() {
                 let (lb, ub) = qp.bounds(k, i);
                 st.lb[i] = lb;
@@ -145,21 +149,54 @@ pub(crate) fn complementarity(st: &StageWork) -> f64 {
 }
 
 /// The constraint values `c = ∇c v` of a stage vector `v` (boxes, then general rows).
-pub(crate) fn constraint_values(idxb: &[usize], dct: &DMatrix<f64>, v: &[f64], c: &mut [f64]) {
+pub(crate) fn constraint_values(idxb: &[usize], dct: &DMatrix<f64>, sp: &ColSparse, v: &[f64], c: &mut [f64]) {
     for (ci, &j) in c.iter_mut().zip(idxb) {
         *ci = v[j];
     }
     let g = &mut c[idxb.len()..];
     g.fill(0.0);
-    gemv_t_block(1.0, dct, 0, 0, v, g);
+    if sp.is_sparse() {
+        sp.gemv_t(1.0, v, g);
+    } else {
+        gemv_t_block(1.0, dct, 0, 0, v, g);
+    }
 }
 
 /// `y += α ∇cᵀ v` for a vector `v` over the stage's constraints.
-pub(crate) fn add_constraint_transpose(idxb: &[usize], dct: &DMatrix<f64>, alpha: f64, v: &[f64], y: &mut [f64]) {
+pub(crate) fn add_constraint_transpose(
+    idxb: &[usize],
+    dct: &DMatrix<f64>,
+    sp: &ColSparse,
+    alpha: f64,
+    v: &[f64],
+    y: &mut [f64],
+) {
     for (&vi, &j) in v.iter().zip(idxb) {
         y[j] += alpha * vi;
     }
-    gemv_block(alpha, dct, 0, 0, &v[idxb.len()..], y);
+    if sp.is_sparse() {
+        sp.gemv(alpha, &v[idxb.len()..], y);
+    } else {
+        gemv_block(alpha, dct, 0, 0, &v[idxb.len()..], y);
+    }
+}
+
+/// `y += α BA x` with the stage's dynamics `ba` and their sparse copy `sp`.
+pub(crate) fn dynamics_gemv(ba: &DMatrix<f64>, sp: &ColSparse, alpha: f64, x: &[f64], y: &mut [f64]) {
+    if sp.is_sparse() {
+        sp.gemv(alpha, x, y);
+    } else {
+        gemv_block(alpha, ba, 0, 0, x, y);
+    }
+}
+
+/// `y += α BAᵀ x`.
+pub(crate) fn dynamics_gemv_t(ba: &DMatrix<f64>, sp: &ColSparse, alpha: f64, x: &[f64], y: &mut [f64]) {
+    if sp.is_sparse() {
+        sp.gemv_t(alpha, x, y);
+    } else {
+        gemv_t_block(alpha, ba, 0, 0, x, y);
+    }
 }
 
 fn stage_residuals(st: &mut StageWork, prev: Option<&StageWork>, next: Option<&StageWork>) {
@@ -168,7 +205,7 @@ fn stage_residuals(st: &mut StageWork, prev: Option<&StageWork>, next: Option<&S
     st.res_w.copy_from(&st.g);
     gemv_block(1.0, &st.rsq, 0, 0, st.w.as_slice(), st.res_w.as_mut_slice());
     if st.nx1 > 0 {
-        gemv_t_block(1.0, &st.ba, 0, 0, st.pi.as_slice(), st.res_w.as_mut_slice());
+        dynamics_gemv_t(&st.ba, &st.ba_sp, 1.0, st.pi.as_slice(), st.res_w.as_mut_slice());
     }
     if let Some(p) = prev {
         for (r, v) in st.res_w.as_mut_slice()[nu..].iter_mut().zip(p.pi.iter()) {
@@ -176,26 +213,52 @@ fn stage_residuals(st: &mut StageWork, prev: Option<&StageWork>, next: Option<&S
         }
     }
     // dc as scratch: λl − λu
-    for i in 0..st.dc.len() {
-        st.dc[i] = st.lam_l[i] - st.lam_u[i];
+    for ((d, l), u) in st
+        .dc
+        .as_mut_slice()
+        .iter_mut()
+        .zip(st.lam_l.as_slice())
+        .zip(st.lam_u.as_slice())
+    {
+        *d = l - u;
     }
-    add_constraint_transpose(&st.idxb, &st.dct, -1.0, st.dc.as_slice(), st.res_w.as_mut_slice());
+    add_constraint_transpose(
+        &st.idxb,
+        &st.dct,
+        &st.dct_sp,
+        -1.0,
+        st.dc.as_slice(),
+        st.res_w.as_mut_slice(),
+    );
 
     // r_b = BA w + b − x_{k+1}
     if let Some(nx) = next {
         st.res_b.copy_from(&st.b_off);
-        gemv_block(1.0, &st.ba, 0, 0, st.w.as_slice(), st.res_b.as_mut_slice());
+        dynamics_gemv(&st.ba, &st.ba_sp, 1.0, st.w.as_slice(), st.res_b.as_mut_slice());
         for (r, x) in st.res_b.iter_mut().zip(&nx.w.as_slice()[nx.nu..]) {
             *r -= x;
         }
     }
 
-    constraint_values(&st.idxb, &st.dct, st.w.as_slice(), st.cval.as_mut_slice());
-    for i in 0..st.cval.len() {
-        let s = st.soft_of[i];
-        let (sl, su) = if s == HARD { (0.0, 0.0) } else { (st.sl[s], st.su[s]) };
-        st.res_l[i] = st.mask_l[i] * (st.cval[i] - st.lb[i] + sl - st.t_l[i]);
-        st.res_u[i] = st.mask_u[i] * (st.ub[i] - st.cval[i] + su - st.t_u[i]);
+    constraint_values(&st.idxb, &st.dct, &st.dct_sp, st.w.as_slice(), st.cval.as_mut_slice());
+    // An inactive side (an infinite bound) has no residual: zero, not `0 · ∞`.
+    let n = st.cval.len();
+    let (c, lb, ub) = (&st.cval.as_slice()[..n], &st.lb.as_slice()[..n], &st.ub.as_slice()[..n]);
+    let (ml, mu) = (&st.mask_l.as_slice()[..n], &st.mask_u.as_slice()[..n]);
+    let (tl, tu) = (&st.t_l.as_slice()[..n], &st.t_u.as_slice()[..n]);
+    let (rl, ru) = (&mut st.res_l.as_mut_slice()[..n], &mut st.res_u.as_mut_slice()[..n]);
+    for i in 0..n {
+        rl[i] = if ml[i] != 0.0 { c[i] - lb[i] - tl[i] } else { 0.0 };
+        ru[i] = if mu[i] != 0.0 { ub[i] - c[i] - tu[i] } else { 0.0 };
+    }
+    for j in 0..st.ns {
+        let i = st.idxs[j];
+        if st.mask_l[i] != 0.0 {
+            st.res_l[i] += st.sl[j];
+        }
+        if st.mask_u[i] != 0.0 {
+            st.res_u[i] += st.su[j];
+        }
     }
     for j in 0..st.ns {
         let i = st.idxs[j];

@@ -25,7 +25,7 @@ use crate::linalg::{
     cholesky_partial, gemm_nn_block, gemm_nn_lower_add, gemv_block, gemv_t_block, solve_lower, solve_lower_t,
     symmetrize_trailing, syr_lower,
 };
-use crate::residuals::add_constraint_transpose;
+use crate::residuals::{add_constraint_transpose, dynamics_gemv, dynamics_gemv_t};
 use crate::workspace::Workspace;
 
 /// The factorization failed at this stage: its reduced Hessian is not positive definite.
@@ -48,13 +48,22 @@ impl Workspace {
             for r in 0..st.ng {
                 let d = st.dd[st.nb + r];
                 if d != 0.0 {
-                    syr_lower(d, st.dct.column(r).as_slice(), &mut st.m);
+                    if st.dct_sp.is_sparse() {
+                        st.dct_sp.syr_col_lower(d, r, &mut st.m);
+                    } else {
+                        syr_lower(d, st.dct.column(r).as_slice(), &mut st.m);
+                    }
                 }
             }
             if let Some(nx) = next {
                 // P_{k+1} is the trailing block of the next stage's factor.
-                gemm_nn_block(&nx.m, nx.nu, &st.ba, &mut st.pba);
-                gemm_nn_lower_add(&st.bat, &st.pba, &mut st.m);
+                if st.ba_sp.is_sparse() {
+                    st.ba_sp.left_mul_block(&nx.m, nx.nu, &mut st.pba);
+                    st.ba_sp.at_b_lower_add(&st.pba, &mut st.m);
+                } else {
+                    gemm_nn_block(&nx.m, nx.nu, &st.ba, &mut st.pba);
+                    gemm_nn_lower_add(&st.bat, &st.pba, &mut st.m);
+                }
             }
             let ncols = if k == 0 { st.nv } else { st.nu };
             if !cholesky_partial(&mut st.m, ncols) {
@@ -77,12 +86,19 @@ impl Workspace {
             let st = &mut head[k];
             let next = tail.first();
             st.gh.copy_from(&st.res_w);
-            add_constraint_transpose(&st.idxb, &st.dct, 1.0, st.qe.as_slice(), st.gh.as_mut_slice());
+            add_constraint_transpose(
+                &st.idxb,
+                &st.dct,
+                &st.dct_sp,
+                1.0,
+                st.qe.as_slice(),
+                st.gh.as_mut_slice(),
+            );
             if let Some(nx) = next {
                 // tmp1 = P_{k+1} r_b + p_{k+1}
                 st.tmp1.copy_from(&nx.p);
                 gemv_block(1.0, &nx.m, nx.nu, nx.nu, st.res_b.as_slice(), st.tmp1.as_mut_slice());
-                gemv_t_block(1.0, &st.ba, 0, 0, st.tmp1.as_slice(), st.gh.as_mut_slice());
+                dynamics_gemv_t(&st.ba, &st.ba_sp, 1.0, st.tmp1.as_slice(), st.gh.as_mut_slice());
             }
             let nu = st.nu;
             if k == 0 {
@@ -112,7 +128,7 @@ impl Workspace {
             {
                 let dx = &mut nx.dw.as_mut_slice()[nu1..];
                 dx.copy_from_slice(st.res_b.as_slice());
-                gemv_block(1.0, &st.ba, 0, 0, st.dw.as_slice(), dx);
+                dynamics_gemv(&st.ba, &st.ba_sp, 1.0, st.dw.as_slice(), dx);
             }
             // Δu_{k+1} = −L⁻ᵀ (y + L21ᵀ Δx)
             {

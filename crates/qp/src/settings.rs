@@ -53,6 +53,10 @@ pub struct Settings {
     /// `‖(π, λ)‖∞ = 1`, the QP is primal infeasible when `‖Gᵀλ + Eᵀπ‖∞ ≤ tol_infeas` and
     /// `bᵀπ + lbᵀλl − ubᵀλu ≥ tol_infeas` (default 1e-6).
     pub tol_infeas: f64,
+    /// Whether the stage kernels skip the zeros of `BA_k` and of the general rows where those are
+    /// at most [`SPARSE_DENSITY`](crate::SPARSE_DENSITY) full (default `true`; `false` keeps
+    /// the dense kernels everywhere, for comparison).
+    pub sparse_kernels: bool,
 }
 
 impl Default for Settings {
@@ -70,6 +74,7 @@ impl Default for Settings {
             tau: 0.995,
             infeasibility_threshold: 1e8,
             tol_infeas: 1e-6,
+            sparse_kernels: true,
         }
     }
 }

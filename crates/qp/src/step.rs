@@ -16,32 +16,48 @@
 //! so that the reduced system has the barrier Hessian `∇cᵀ diag(Dl + Du) ∇c` and the gradient
 //! term `∇cᵀ (ql − qu)` (`riccati.rs`).
 
+use nalgebra::DVector;
+
 use crate::linalg::norm_inf;
 use crate::residuals::constraint_values;
-use crate::workspace::{HARD, Workspace};
+use crate::workspace::Workspace;
 
 impl Workspace {
-    /// The barrier weights `D = Dl + Du` and the soft sides' `ζ`.
+    /// The barrier weights `D = Dl + Du`, the soft sides' `ζ`, and `1 / t` of every side (for
+    /// the right-hand sides and the recovery of this iteration).
+    ///
+    /// The loops run over whole slices, hard rows first: an inactive side holds `t = 1`,
+    /// `λ = 0` and zero residuals, and its mask zeroes what it adds. The soft rows are then
+    /// corrected one by one.
     pub(crate) fn barrier_weights(&mut self) {
         for st in &mut self.stages {
-            for i in 0..st.dd.len() {
-                let dl = st.mask_l[i] * st.lam_l[i] / st.t_l[i];
-                let du = st.mask_u[i] * st.lam_u[i] / st.t_u[i];
-                let s = st.soft_of[i];
+            let n = st.dd.len();
+            let (ml, mu) = (&st.mask_l.as_slice()[..n], &st.mask_u.as_slice()[..n]);
+            let (ll, lu) = (&st.lam_l.as_slice()[..n], &st.lam_u.as_slice()[..n]);
+            let (tl, tu) = (&st.t_l.as_slice()[..n], &st.t_u.as_slice()[..n]);
+            let (il, iu) = (&mut st.inv_t_l.as_mut_slice()[..n], &mut st.inv_t_u.as_mut_slice()[..n]);
+            let dd = &mut st.dd.as_mut_slice()[..n];
+            for i in 0..n {
+                il[i] = 1.0 / tl[i];
+                iu[i] = 1.0 / tu[i];
+                dd[i] = ml[i] * ll[i] * il[i] + mu[i] * lu[i] * iu[i];
+            }
+            for s in 0..st.ns {
+                let i = st.idxs[s];
+                let dl = st.mask_l[i] * st.lam_l[i] * st.inv_t_l[i];
+                let du = st.mask_u[i] * st.lam_u[i] * st.inv_t_u[i];
                 let (mut eff_l, mut eff_u) = (dl, du);
-                if s != HARD {
-                    if st.mask_l[i] != 0.0 {
-                        let ds = st.lam_sl[s] / st.sl[s];
-                        let zeta = st.zl2[s] + dl + ds;
-                        st.zeta_l[s] = zeta;
-                        eff_l = dl * (st.zl2[s] + ds) / zeta;
-                    }
-                    if st.mask_u[i] != 0.0 {
-                        let ds = st.lam_su[s] / st.su[s];
-                        let zeta = st.zu2[s] + du + ds;
-                        st.zeta_u[s] = zeta;
-                        eff_u = du * (st.zu2[s] + ds) / zeta;
-                    }
+                if st.mask_l[i] != 0.0 {
+                    let ds = st.lam_sl[s] / st.sl[s];
+                    let zeta = st.zl2[s] + dl + ds;
+                    st.zeta_l[s] = zeta;
+                    eff_l = dl * (st.zl2[s] + ds) / zeta;
+                }
+                if st.mask_u[i] != 0.0 {
+                    let ds = st.lam_su[s] / st.su[s];
+                    let zeta = st.zu2[s] + du + ds;
+                    st.zeta_u[s] = zeta;
+                    eff_u = du * (st.zu2[s] + ds) / zeta;
                 }
                 st.dd[i] = eff_l + eff_u;
             }
@@ -65,10 +81,24 @@ impl Workspace {
     /// step still in the step buffers.
     pub(crate) fn rc_corrector(&mut self, sigma_mu: f64) {
         for st in &mut self.stages {
-            for i in 0..st.rc_l.len() {
-                st.rc_l[i] = st.mask_l[i] * (st.lam_l[i] * st.t_l[i] + st.dlam_l[i] * st.dt_l[i] - sigma_mu);
-                st.rc_u[i] = st.mask_u[i] * (st.lam_u[i] * st.t_u[i] + st.dlam_u[i] * st.dt_u[i] - sigma_mu);
-            }
+            rc_corrector_side(
+                &mut st.rc_l,
+                &st.lam_l,
+                &st.t_l,
+                &st.dlam_l,
+                &st.dt_l,
+                &st.mask_l,
+                sigma_mu,
+            );
+            rc_corrector_side(
+                &mut st.rc_u,
+                &st.lam_u,
+                &st.t_u,
+                &st.dlam_u,
+                &st.dt_u,
+                &st.mask_u,
+                sigma_mu,
+            );
             for j in 0..st.ns {
                 let i = st.idxs[j];
                 st.rc_sl[j] = st.mask_l[i] * (st.lam_sl[j] * st.sl[j] + st.dlam_sl[j] * st.dsl[j] - sigma_mu);
@@ -80,29 +110,35 @@ impl Workspace {
     /// The barrier's gradient term `qe = ql − qu` for the current `rc`.
     pub(crate) fn barrier_rhs(&mut self) {
         for st in &mut self.stages {
-            for i in 0..st.qe.len() {
+            let n = st.qe.len();
+            let (ml, mu) = (&st.mask_l.as_slice()[..n], &st.mask_u.as_slice()[..n]);
+            let (rl, ru) = (&st.rc_l.as_slice()[..n], &st.rc_u.as_slice()[..n]);
+            let (ll, lu) = (&st.lam_l.as_slice()[..n], &st.lam_u.as_slice()[..n]);
+            let (el, eu) = (&st.res_l.as_slice()[..n], &st.res_u.as_slice()[..n]);
+            let (il, iu) = (&st.inv_t_l.as_slice()[..n], &st.inv_t_u.as_slice()[..n]);
+            let qe = &mut st.qe.as_mut_slice()[..n];
+            for i in 0..n {
+                let rho_l = (rl[i] + ll[i] * el[i]) * il[i];
+                let rho_u = (ru[i] + lu[i] * eu[i]) * iu[i];
+                qe[i] = ml[i] * rho_l - mu[i] * rho_u;
+            }
+            for s in 0..st.ns {
+                let i = st.idxs[s];
                 let mut ql = 0.0;
                 let mut qu = 0.0;
-                let s = st.soft_of[i];
                 if st.mask_l[i] != 0.0 {
-                    let rho = (st.rc_l[i] + st.lam_l[i] * st.res_l[i]) / st.t_l[i];
-                    ql = rho;
-                    if s != HARD {
-                        let d = st.lam_l[i] / st.t_l[i];
-                        let a = st.res_sl[s] + rho + st.rc_sl[s] / st.sl[s];
-                        st.alpha_l[s] = a;
-                        ql = rho - d * a / st.zeta_l[s];
-                    }
+                    let rho = (st.rc_l[i] + st.lam_l[i] * st.res_l[i]) * st.inv_t_l[i];
+                    let d = st.lam_l[i] * st.inv_t_l[i];
+                    let a = st.res_sl[s] + rho + st.rc_sl[s] / st.sl[s];
+                    st.alpha_l[s] = a;
+                    ql = rho - d * a / st.zeta_l[s];
                 }
                 if st.mask_u[i] != 0.0 {
-                    let rho = (st.rc_u[i] + st.lam_u[i] * st.res_u[i]) / st.t_u[i];
-                    qu = rho;
-                    if s != HARD {
-                        let d = st.lam_u[i] / st.t_u[i];
-                        let a = st.res_su[s] + rho + st.rc_su[s] / st.su[s];
-                        st.alpha_u[s] = a;
-                        qu = rho - d * a / st.zeta_u[s];
-                    }
+                    let rho = (st.rc_u[i] + st.lam_u[i] * st.res_u[i]) * st.inv_t_u[i];
+                    let d = st.lam_u[i] * st.inv_t_u[i];
+                    let a = st.res_su[s] + rho + st.rc_su[s] / st.su[s];
+                    st.alpha_u[s] = a;
+                    qu = rho - d * a / st.zeta_u[s];
                 }
                 st.qe[i] = ql - qu;
             }
@@ -112,47 +148,56 @@ impl Workspace {
     /// Recovers `Δt`, `Δλ`, `Δs`, `Δλ_s` from `Δw` (module docs).
     pub(crate) fn recover(&mut self) {
         for st in &mut self.stages {
-            constraint_values(&st.idxb, &st.dct, st.dw.as_slice(), st.dc.as_mut_slice());
-            for i in 0..st.dc.len() {
+            constraint_values(&st.idxb, &st.dct, &st.dct_sp, st.dw.as_slice(), st.dc.as_mut_slice());
+            let n = st.dc.len();
+            let dc = &st.dc.as_slice()[..n];
+            let (ml, mu) = (&st.mask_l.as_slice()[..n], &st.mask_u.as_slice()[..n]);
+            let (rl, ru) = (&st.rc_l.as_slice()[..n], &st.rc_u.as_slice()[..n]);
+            let (ll, lu) = (&st.lam_l.as_slice()[..n], &st.lam_u.as_slice()[..n]);
+            let (el, eu) = (&st.res_l.as_slice()[..n], &st.res_u.as_slice()[..n]);
+            let (il, iu) = (&st.inv_t_l.as_slice()[..n], &st.inv_t_u.as_slice()[..n]);
+            {
+                let (dtl, dll) = (&mut st.dt_l.as_mut_slice()[..n], &mut st.dlam_l.as_mut_slice()[..n]);
+                for i in 0..n {
+                    let dt = ml[i] * (dc[i] + el[i]);
+                    dtl[i] = dt;
+                    dll[i] = -ml[i] * (rl[i] + ll[i] * dt) * il[i];
+                }
+            }
+            {
+                let (dtu, dlu) = (&mut st.dt_u.as_mut_slice()[..n], &mut st.dlam_u.as_mut_slice()[..n]);
+                for i in 0..n {
+                    let dt = mu[i] * (eu[i] - dc[i]);
+                    dtu[i] = dt;
+                    dlu[i] = -mu[i] * (ru[i] + lu[i] * dt) * iu[i];
+                }
+            }
+            for s in 0..st.ns {
+                let i = st.idxs[s];
                 let dc = st.dc[i];
-                let s = st.soft_of[i];
                 if st.mask_l[i] != 0.0 {
-                    let (t, lam) = (st.t_l[i], st.lam_l[i]);
-                    let mut ds = 0.0;
-                    if s != HARD {
-                        ds = -(st.alpha_l[s] + lam / t * dc) / st.zeta_l[s];
-                        st.dsl[s] = ds;
-                        st.dlam_sl[s] = -(st.rc_sl[s] + st.lam_sl[s] * ds) / st.sl[s];
-                    }
+                    let (it, lam) = (st.inv_t_l[i], st.lam_l[i]);
+                    let ds = -(st.alpha_l[s] + lam * it * dc) / st.zeta_l[s];
+                    st.dsl[s] = ds;
+                    st.dlam_sl[s] = -(st.rc_sl[s] + st.lam_sl[s] * ds) / st.sl[s];
                     let dt = dc + ds + st.res_l[i];
                     st.dt_l[i] = dt;
-                    st.dlam_l[i] = -(st.rc_l[i] + lam * dt) / t;
+                    st.dlam_l[i] = -(st.rc_l[i] + lam * dt) * it;
                 } else {
-                    st.dt_l[i] = 0.0;
-                    st.dlam_l[i] = 0.0;
-                    if s != HARD {
-                        st.dsl[s] = 0.0;
-                        st.dlam_sl[s] = 0.0;
-                    }
+                    st.dsl[s] = 0.0;
+                    st.dlam_sl[s] = 0.0;
                 }
                 if st.mask_u[i] != 0.0 {
-                    let (t, lam) = (st.t_u[i], st.lam_u[i]);
-                    let mut ds = 0.0;
-                    if s != HARD {
-                        ds = -(st.alpha_u[s] - lam / t * dc) / st.zeta_u[s];
-                        st.dsu[s] = ds;
-                        st.dlam_su[s] = -(st.rc_su[s] + st.lam_su[s] * ds) / st.su[s];
-                    }
+                    let (it, lam) = (st.inv_t_u[i], st.lam_u[i]);
+                    let ds = -(st.alpha_u[s] - lam * it * dc) / st.zeta_u[s];
+                    st.dsu[s] = ds;
+                    st.dlam_su[s] = -(st.rc_su[s] + st.lam_su[s] * ds) / st.su[s];
                     let dt = -dc + ds + st.res_u[i];
                     st.dt_u[i] = dt;
-                    st.dlam_u[i] = -(st.rc_u[i] + lam * dt) / t;
+                    st.dlam_u[i] = -(st.rc_u[i] + lam * dt) * it;
                 } else {
-                    st.dt_u[i] = 0.0;
-                    st.dlam_u[i] = 0.0;
-                    if s != HARD {
-                        st.dsu[s] = 0.0;
-                        st.dlam_su[s] = 0.0;
-                    }
+                    st.dsu[s] = 0.0;
+                    st.dlam_su[s] = 0.0;
                 }
             }
         }
@@ -160,10 +205,11 @@ impl Workspace {
 
     /// The largest `α ≤ 1` that keeps every slack and multiplier nonnegative.
     pub(crate) fn max_step(&self) -> f64 {
+        // `x + a dx ≥ 0` fails only where `x < −a dx`: a division only where `a` shrinks.
         fn limit(a: &mut f64, v: &[f64], dv: &[f64]) {
-            for (x, dx) in v.iter().zip(dv) {
-                if *dx < 0.0 {
-                    *a = a.min(-x / dx);
+            for (&x, &dx) in v.iter().zip(dv) {
+                if x < -*a * dx {
+                    *a = -x / dx;
                 }
             }
         }
@@ -200,8 +246,15 @@ impl Workspace {
                 (&st.sl, &st.dsl, &st.lam_sl, &st.dlam_sl),
                 (&st.su, &st.dsu, &st.lam_su, &st.dlam_su),
             ] {
+                let n = x.len();
+                let (x, dx, y, dy) = (
+                    &x.as_slice()[..n],
+                    &dx.as_slice()[..n],
+                    &y.as_slice()[..n],
+                    &dy.as_slice()[..n],
+                );
                 let mut pair = 0.0;
-                for i in 0..x.len() {
+                for i in 0..n {
                     pair += (x[i] + alpha * dx[i]) * (y[i] + alpha * dy[i]);
                 }
                 s += pair;
@@ -247,13 +300,39 @@ impl Workspace {
     }
 }
 
-fn rc_mul(
-    rc: &mut nalgebra::DVector<f64>,
-    lam: &nalgebra::DVector<f64>,
-    t: &nalgebra::DVector<f64>,
-    mask: &nalgebra::DVector<f64>,
-) {
-    for i in 0..rc.len() {
+fn rc_mul(rc: &mut DVector<f64>, lam: &DVector<f64>, t: &DVector<f64>, mask: &DVector<f64>) {
+    let n = rc.len();
+    let (rc, lam, t, mask) = (
+        &mut rc.as_mut_slice()[..n],
+        &lam.as_slice()[..n],
+        &t.as_slice()[..n],
+        &mask.as_slice()[..n],
+    );
+    for i in 0..n {
         rc[i] = mask[i] * lam[i] * t[i];
+    }
+}
+
+/// `rc = mask (λ t + Δλ Δt − σμ)` of one side.
+fn rc_corrector_side(
+    rc: &mut DVector<f64>,
+    lam: &DVector<f64>,
+    t: &DVector<f64>,
+    dlam: &DVector<f64>,
+    dt: &DVector<f64>,
+    mask: &DVector<f64>,
+    sigma_mu: f64,
+) {
+    let n = rc.len();
+    let (rc, lam, t, dlam, dt, mask) = (
+        &mut rc.as_mut_slice()[..n],
+        &lam.as_slice()[..n],
+        &t.as_slice()[..n],
+        &dlam.as_slice()[..n],
+        &dt.as_slice()[..n],
+        &mask.as_slice()[..n],
+    );
+    for i in 0..n {
+        rc[i] = mask[i] * (lam[i] * t[i] + dlam[i] * dt[i] - sigma_mu);
     }
 }

@@ -8,6 +8,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::Error;
+use crate::colsparse::ColSparse;
 use crate::dims::Dims;
 use crate::settings::Settings;
 use crate::status::Info;
@@ -40,6 +41,10 @@ pub(crate) struct StageWork {
     pub bat: DMatrix<f64>,
     pub b_off: DVector<f64>,
     pub dct: DMatrix<f64>,
+    /// `BA_k` and `DC_kᵀ` without their zeros, when they are sparse enough
+    /// ([`crate::colsparse`]).
+    pub ba_sp: ColSparse,
+    pub dct_sp: ColSparse,
     pub lb: DVector<f64>,
     pub ub: DVector<f64>,
     /// 1 where the side is finite (an inequality of the QP), 0 where it is not.
@@ -78,6 +83,9 @@ pub(crate) struct StageWork {
     pub rc_su: DVector<f64>,
     /// `D = Dl + Du`, the barrier weight of each constraint row.
     pub dd: DVector<f64>,
+    /// `1 / t` of each side, for the iteration's right-hand sides and recovery.
+    pub inv_t_l: DVector<f64>,
+    pub inv_t_u: DVector<f64>,
     /// `ql − qu`, the barrier's gradient term of each constraint row.
     pub qe: DVector<f64>,
     /// `α = r_s + ρ + rc_s / s` and `ζ = Z + d + d_s` of each soft side.
@@ -160,6 +168,8 @@ impl Workspace {
                     bat: DMatrix::zeros(nv, nx1),
                     b_off: v(nx1),
                     dct: DMatrix::zeros(nv, ng),
+                    ba_sp: ColSparse::new(nx1, nv),
+                    dct_sp: ColSparse::new(nv, ng),
                     lb: v(nc),
                     ub: v(nc),
                     mask_l: v(nc),
@@ -190,6 +200,8 @@ impl Workspace {
                     rc_sl: v(ns),
                     rc_su: v(ns),
                     dd: v(nc),
+                    inv_t_l: v(nc),
+                    inv_t_u: v(nc),
                     qe: v(nc),
                     alpha_l: v(ns),
                     alpha_u: v(ns),

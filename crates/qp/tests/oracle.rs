@@ -6,13 +6,18 @@ mod common;
 
 use clarabel::solver::SolverStatus;
 use common::{Shape, clarabel_optimum, decomposed::decomposed_qp, primal_distance, random_qp, tight};
-use nmpc_qp::{OcpQp, Solution, Status, Workspace, kkt_residuals, solve};
+use nmpc_qp::{OcpQp, Settings, Solution, Status, Workspace, kkt_residuals, solve};
 use proptest::prelude::*;
 
 /// Solves `qp` with ours and with Clarabel and returns (relative objective gap, primal
 /// distance, our KKT residual, our iterations).
 fn compare(qp: &OcpQp) -> (f64, f64, f64, usize) {
-    let mut ws = Workspace::new(qp.dims(), tight()).expect("settings");
+    compare_with(qp, tight())
+}
+
+/// [`compare`] with these settings.
+fn compare_with(qp: &OcpQp, settings: Settings) -> (f64, f64, f64, usize) {
+    let mut ws = Workspace::new(qp.dims(), settings).expect("settings");
     let mut sol = Solution::new(qp.dims());
     let status = solve(&mut ws, qp, &mut sol);
     assert_eq!(status, Status::Solved, "ours: {:?}", ws.info());
@@ -185,5 +190,34 @@ fn decomposed_ocp_qp_agrees_with_clarabel() {
         // The OCP leaves q and u_{κ−2} almost without curvature (1e-6): the optimal value is
         // sharp, the point only to about sqrt(gap / 1e-6).
         assert!(gap <= 1e-8 && dist <= 1e-2 && kkt <= 1e-6, "{gap:e} {dist:e} {kkt:e}");
+    }
+}
+
+#[test]
+fn sparse_and_dense_stage_kernels_agree() {
+    // The decomposed OCP's dynamics and rows are sparse enough for the sparse kernels
+    // (`colsparse`); with them switched off the same QPs take the dense ones. Both must reach
+    // Clarabel's optimum, in the same number of iterations (the kernels compute the same sums,
+    // in another order).
+    for spheres in 1..=3 {
+        let qp = decomposed_qp(spheres, 11);
+        let sparse = compare_with(&qp, tight());
+        let dense = compare_with(
+            &qp,
+            Settings {
+                sparse_kernels: false,
+                ..tight()
+            },
+        );
+        println!("{spheres} spheres: sparse {sparse:?}, dense {dense:?}");
+        for (gap, dist, kkt, _) in [sparse, dense] {
+            assert!(gap <= 1e-8 && dist <= 1e-2 && kkt <= 1e-6, "{gap:e} {dist:e} {kkt:e}");
+        }
+        assert!(
+            sparse.3.abs_diff(dense.3) <= 1,
+            "iterations {} against {}",
+            sparse.3,
+            dense.3
+        );
     }
 }
