@@ -1,10 +1,10 @@
 //! Diagnostics: one closed loop of a Table 3 row with the SQP's iteration trace in a time window.
 //!
-//! `cargo run --release -p nmpc-benches --example table3_probe -- [--projected | --rti] CASE K MODE START [T_FROM T_TO]`
+//! `cargo run --release -p nmpc-benches --example table3_probe -- [--projected | --rti | --ipopt] CASE K MODE START [T_FROM T_TO]`
 //!
 //! CASE: `none`, `one`, `band`; MODE: `decomposed`, `direct`, `full`, `full-direct`; START: the
 //! run's start offset (`Setup::start`). Prints every solve; traces SQP iterations of the solves
-//! from `T_FROM` to `T_TO` (s; default none) on stderr. `--projected`: `hessian = "projected"`; `--rti`: `mode = "rti"`.
+//! from `T_FROM` to `T_TO` (s; default none) on stderr. `--projected`: `hessian = "projected"`; `--rti`: `mode = "rti"`; `--ipopt`: the IPOPT backend.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use nmpc_benches::{Case, Setup, Solver, any_controller};
@@ -14,6 +14,7 @@ fn main() {
     let all: Vec<String> = std::env::args().skip(1).collect();
     let projected = all.iter().any(|a| a == "--projected");
     let rti = all.iter().any(|a| a == "--rti");
+    let ipopt = all.iter().any(|a| a == "--ipopt");
     let a: Vec<String> = all.into_iter().filter(|a| !a.starts_with("--")).collect();
     let case = match a[0].as_str() {
         "none" => Case::NoObstacle,
@@ -32,7 +33,9 @@ fn main() {
     let to: f64 = a.get(5).map_or(f64::INFINITY, |s| s.parse().unwrap());
     let setup = Setup {
         start,
-        ..Setup::table3(case, mode, formulation, k).with_solver(if projected {
+        ..Setup::table3(case, mode, formulation, k).with_solver(if ipopt {
+            Solver::Ipopt
+        } else if projected {
             Solver::SqpProjected
         } else if rti {
             Solver::SqpRti

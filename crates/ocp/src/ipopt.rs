@@ -109,7 +109,7 @@ impl Point {
         self.lambda.copy_from_slice(&other.lambda);
     }
 
-    fn zeros(sizes: Sizes) -> Self {
+    pub(crate) fn zeros(sizes: Sizes) -> Self {
         Self {
             x: vec![0.0; sizes.variables],
             z_l: vec![0.0; sizes.variables],

@@ -599,6 +599,22 @@ pub(crate) fn shift_point_on(
         (i, ((t - g.tau[i]) / g.h[i]).clamp(0.0, 1.0))
     };
     let nearest = |(i, frac): (usize, f64)| if frac > 0.5 { i + 1 } else { i };
+    // The old intervals whose midpoints enclose time `t`, and the weight of the second: the
+    // inputs of the fine grid are taken unchanged (a new fine interval is an old one), and those
+    // taken from the coarse tail change smoothly instead of in steps of a tail interval, which
+    // the fine grid's jerk rows read as a jerk of the step over `dt²`.
+    let velocity_at = |t: f64| -> (usize, usize, f64) {
+        let mid = |i: usize| g.tau[i] + 0.5 * g.h[i];
+        if t <= mid(0) {
+            return (0, 0, 0.0);
+        }
+        if t >= mid(k - 1) {
+            return (k - 1, k - 1, 0.0);
+        }
+        let i = (0..k - 1).rev().find(|&i| mid(i) <= t + 1e-12).unwrap_or(0);
+        let w = ((t - mid(i)) / (mid(i + 1) - mid(i))).clamp(0.0, 1.0);
+        if w < 1e-9 { (i, i, 0.0) } else { (i, i + 1, w) }
+    };
     for (d, s, interpolate) in [
         (&mut dst.x, &src.x, true),
         (&mut dst.z_l, &src.z_l, false),
@@ -617,8 +633,18 @@ pub(crate) fn shift_point_on(
                 d[to..to + l.nx].copy_from_slice(&s[from..from + l.nx]);
             }
             if kappa < k {
-                let (to, from) = (l.u(kappa), l.u(i));
-                d[to..to + l.m].copy_from_slice(&s[from..from + l.m]);
+                let to = l.u(kappa);
+                if interpolate {
+                    // The old velocity, piecewise linear through its intervals' midpoints, at
+                    // the new interval's midpoint.
+                    let (a, b, w) = velocity_at(g.tau[kappa] + 0.5 * g.h[kappa] + offset);
+                    for m in 0..l.m {
+                        d[to + m] = s[l.u(a) + m] * (1.0 - w) + s[l.u(b) + m] * w;
+                    }
+                } else {
+                    let from = l.u(i);
+                    d[to..to + l.m].copy_from_slice(&s[from..from + l.m]);
+                }
             }
             if kappa >= 1 && l.has_slacks() {
                 d[l.slack(kappa)] = s[l.slack(nearest((i, frac)).max(1))];
@@ -628,9 +654,27 @@ pub(crate) fn shift_point_on(
             }
         }
     }
-    for kappa in 1..=k {
-        if g.tau[kappa] + offset > end + 1e-12 {
-            continue_tail(&mut dst.x, kappa);
+    // From the first input taken from the coarse tail (or past its end) on, the states are
+    // integrated from the inputs, so that the guess satisfies the dynamics there.
+    let coarse = |i: usize| (g.h[i] - dt).abs() > 1e-12 * dt;
+    let first = (0..k).find(|&kappa| {
+        let t = g.tau[kappa] + 0.5 * g.h[kappa] + offset;
+        t > end || coarse(locate(t).0)
+    });
+    for kappa in first.map_or(k + 1, |f| f + 1)..=k {
+        let inside = g.tau[kappa] + offset <= end + 1e-12;
+        let slacks = (
+            l.has_slacks().then(|| dst.x[l.slack(kappa)]),
+            l.band_rows.then(|| dst.x[l.band_slack(kappa)]),
+        );
+        continue_tail(&mut dst.x, kappa);
+        if inside {
+            if let Some(v) = slacks.0 {
+                dst.x[l.slack(kappa)] = v;
+            }
+            if let Some(v) = slacks.1 {
+                dst.x[l.band_slack(kappa)] = v;
+            }
         }
     }
     let (d, s) = (&mut dst.lambda, &src.lambda);
@@ -1015,6 +1059,54 @@ mod tests {
             prop_assert!(bound >= stop - 1e-4, "bound {bound} < simulated {stop} at v {v}, a {a}");
             prop_assert!(bound <= 2.0 * stop + 0.02, "bound {bound} against simulated {stop} at v {v}, a {a}");
         }
+    }
+
+    /// A guess shifted by four fine stages keeps the old fine grid's inputs, satisfies the joint
+    /// dynamics everywhere, and takes the coarse tail's inputs onto the fine grid without steps:
+    /// the fine grid's jerk rows read it as about the motion's own jerk. Before, each new fine
+    /// interval in the old tail took that tail interval's input, a step of `u̇ · 0.1 s` between
+    /// fine intervals, a jerk of `u̇ · 0.1 / dt²` (1e3 times `u̇` here).
+    #[test]
+    fn shifted_guess_is_smooth_where_the_tail_meets_the_fine_grid() {
+        let robot = Robot::staubli_tx2_90();
+        let p = Problem::new(robot, OcpSettings::default()).expect("settings");
+        let (l, g) = (&p.layout, &p.grid);
+        let k = l.k;
+        // The inputs u(t) = a sin(ω t) at each interval's midpoint, the joints integrated.
+        let (amp, w) = (0.5, 3.0);
+        let u_at = |t: f64| Vector3::from_fn(|i, _| amp * (w * t + i as f64).sin());
+        let mut src = Point::zeros(crate::ipopt::Nlp::sizes(&p));
+        let mut q = Vector3::new(0.1, -0.4, 1.2);
+        for kappa in 0..=k {
+            let u = (kappa < k).then(|| u_at(g.tau[kappa] + 0.5 * g.h[kappa]));
+            p.write_guess(&mut src.x, kappa, &q, u.as_ref());
+            if let Some(u) = u {
+                q += g.h[kappa] * u;
+            }
+        }
+        let mut dst = Point::zeros(crate::ipopt::Nlp::sizes(&p));
+        let shift = 4;
+        p.shift_point(&src, &mut dst, shift);
+        let input = |x: &[f64], kappa: usize| Vector3::from_fn(|i, _| x[l.u(kappa) + i]);
+        let joints = |x: &[f64], kappa: usize| Vector3::from_fn(|i, _| x[l.q(kappa) + i]);
+        let fine = p.settings.intervals;
+        for kappa in 0..fine - shift {
+            assert_eq!(input(&dst.x, kappa), input(&src.x, kappa + shift), "input {kappa}");
+        }
+        for kappa in 0..k {
+            let step = joints(&dst.x, kappa) + g.h[kappa] * input(&dst.x, kappa) - joints(&dst.x, kappa + 1);
+            assert!(step.amax() < 1e-12, "dynamics {kappa}: {step}");
+        }
+        // The motion's own jerk is at most a ω² = 4.5 rad/s³; the interpolated inputs bend at the
+        // old tail's midpoints, a jerk of up to a ω² · 0.1 s / dt = 45 there (14.2 measured), far
+        // from the ~1e3 of steps.
+        let mut worst: f64 = 0.0;
+        for kappa in 2..fine {
+            let [c0, c1, c2] = g.jerk[kappa];
+            let j = c0 * input(&dst.x, kappa) + c1 * input(&dst.x, kappa - 1) + c2 * input(&dst.x, kappa - 2);
+            worst = worst.max(j.amax());
+        }
+        assert!(worst < 10.0 * amp * w * w, "jerk {worst} on the fine grid");
     }
 
     /// The instance the SQP's QP found infeasible: `q_3` 1.147 rad at 4.12 rad/s and 9.09 rad/s²

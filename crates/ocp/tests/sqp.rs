@@ -652,20 +652,27 @@ fn background_mode_reaches_the_goal_next_to_the_sphere_and_prepares() {
     assert!(2 * prepared >= solves, "{prepared} of {solves} solves prepared");
 }
 
-/// The latency model ([`Nmpc::simulate_latency`]) prepares too: the preparation follows the
-/// feedback on the simulated solver, and the next solve starts when both are done. Every solve
-/// after the first is prepared, and the largest position error next to the sphere stays below
-/// 5 mm (3.0 mm measured).
-#[test]
-fn the_latency_model_prepares_the_real_time_iteration() {
+/// The decomposed controller with the SQP's real-time iteration (deterministic), on the paper's
+/// motion, and its start.
+fn rti_controller() -> (Nmpc<nmpc_ocp::Problem>, nalgebra::Vector6<f64>) {
     let robot = nmpc_kinematics::Robot::staubli_tx2_90();
     let mut s = deterministic();
     s.ocp.solver = SolverKind::Sqp;
     s.ocp.sqp.mode = SqpMode::Rti;
     let q0 = start_q(&robot, START_Z);
     let mut c = Nmpc::<nmpc_ocp::Problem>::new(robot, s, &q0).unwrap();
-    c.simulate_latency(true);
     c.set_goal(&goal_pose(START_Z), T0, Some(DURATION)).unwrap();
+    (c, q0)
+}
+
+/// The latency model ([`Nmpc::simulate_latency`]) prepares too: the preparation follows the
+/// feedback on the simulated solver, and the next solve starts when both are done. Every solve
+/// after the first is prepared, and the largest position error next to the sphere stays below
+/// 5 mm (3.0 mm measured).
+#[test]
+fn the_latency_model_prepares_the_real_time_iteration() {
+    let (mut c, q0) = rti_controller();
+    c.simulate_latency(true);
     let h = c.settings().cycle;
     let (mut q, mut solves, mut worst) = (q0, 0, 0.0f64);
     for i in 0..(3.0 / h).round() as usize {
@@ -682,4 +689,38 @@ fn the_latency_model_prepares_the_real_time_iteration() {
     assert!(solves > 50, "only {solves} solves adopted");
     assert!(prepared + 1 >= solves, "{prepared} of {solves} solves prepared");
     assert!(worst < 5e-3, "largest position error {worst} m");
+}
+
+/// The real-time iteration's QP starts from the point (`Staging::write_start`: the step zero,
+/// the point's slacks and multipliers), which the shifted warm start makes a start near the
+/// QP's solution: next to the sphere its QPs take at most 14 interior-point iterations by mean
+/// (12.4 measured). Started cold (`μ0 = 1e8`) in the same loop they took 17.6 (the feedback's
+/// `warm` switched off, 2026-12-18); in Table 3's loops 8.6 against 14.5 without obstacles
+/// (`docs/ocp.md`, "Faster QPs").
+#[test]
+fn the_real_time_iterations_qp_starts_near_its_solution() {
+    let (mut c, q0) = rti_controller();
+    let p = c.reference().wrist_point(c.robot(), 1.25);
+    let radial = Vector3::new(p.x, p.y, 0.0).normalize();
+    c.set_obstacles(0.0, &[(p + radial * 0.05, Vector3::zeros(), 0.05)])
+        .unwrap();
+    let h = c.settings().cycle;
+    let (mut q, mut solves, mut iterations, mut most) = (q0, 0usize, 0usize, 0usize);
+    for i in 0..(3.0 / h).round() as usize {
+        let (cmd, info) = c.step(i as f64 * h, &q).unwrap();
+        q = cmd;
+        if info.solved && i > 0 {
+            let n = match c.solver() {
+                nmpc_ocp::Backend::Sqp(s) => s.qp_iterations(),
+                nmpc_ocp::Backend::Ipopt(_) => 0,
+            };
+            solves += 1;
+            iterations += n;
+            most = most.max(n);
+        }
+    }
+    let mean = iterations as f64 / solves as f64;
+    println!("rti next to the sphere: {solves} solves after the first, QP iterations mean {mean:.1}, most {most}");
+    assert!(solves > 50, "only {solves} solves adopted");
+    assert!(mean <= 14.0, "QP iterations {mean:.1} by mean");
 }

@@ -36,7 +36,7 @@ use crate::horizon::{HorizonOcp, OcpSolver};
 use crate::ipopt::{Nlp, Point, SolveReport, SolveStatus};
 use crate::problem::Layout;
 use crate::settings::{OcpSettings, SqpHessian, SqpMode};
-use nmpc_qp::{OcpQp, Settings as QpSettings, Solution, Status as QpStatus, Workspace};
+use nmpc_qp::{OcpQp, Settings as QpSettings, Solution, Status as QpStatus, WarmStart, Workspace};
 use regularize::Regularizer;
 use staging::{Home, Staging};
 use std::time::Instant;
@@ -101,6 +101,13 @@ const DELTA_MAX: f64 = 1e4;
 /// An exact Hessian's step that the line search cuts below `RETRY_BELOW` and along which
 /// `dᵀHd < −CURVATURE_MIN dᵀd` is made again with the Hessian projected ([`regularize`]).
 const RETRY_BELOW: f64 = 0.1;
+/// The least slack and multiplier of a QP's warm start (`nmpc_qp::Settings::warm_min`). The
+/// point's slacks and multipliers at the step zero are the QP's, but the start shifts some of
+/// them off their rows (the fixed first input's jerk, the coarse tail's inputs on the fine
+/// grid), and an interior point started that close to its boundary crawls: QP iterations per
+/// real-time iteration, Table 3's one-obstacle row, k = 10 (`docs/ocp.md`): 1e-8 → 8.1 with
+/// 33 of 62 QPs in numerical trouble, 1e-4 → 18.1, 1e-2 → 14.7, 1 → 14.1 (cold: 21.0).
+const QP_WARM_MIN: f64 = 1.0;
 const CURVATURE_MIN: f64 = 1e-8;
 
 /// The QP of one pattern of fixed variables and its memory.
@@ -110,6 +117,30 @@ struct QpParts {
     ws: Workspace,
     sol: Solution,
     regularizer: Regularizer,
+}
+
+impl QpParts {
+    /// Solves the QP, from the point's multipliers and slacks if `warm` (a primal-dual warm
+    /// start at the step zero, `Staging::write_start`), else cold; `settings` are the cold
+    /// start's, `warm_settings` the warm one's. No allocation.
+    fn solve(
+        &mut self,
+        point: &Point,
+        warm: bool,
+        warm_settings: &QpSettings,
+        settings: &QpSettings,
+        deadline: Option<Instant>,
+    ) -> QpStatus {
+        if !warm {
+            return nmpc_qp::solve_until(&mut self.ws, &self.qp, &mut self.sol, deadline);
+        }
+        self.staging.write_start(&self.qp, point, &mut self.sol);
+        // Both were validated when the solver was built.
+        let _ = self.ws.set_settings(warm_settings.clone());
+        let status = nmpc_qp::solve_until(&mut self.ws, &self.qp, &mut self.sol, deadline);
+        let _ = self.ws.set_settings(settings.clone());
+        status
+    }
 }
 
 /// Values of the NLP at one point.
@@ -126,6 +157,8 @@ pub struct SqpSolver<O> {
     hessian: SqpHessian,
     /// The QP solver's settings, validated when the solver is built.
     qp_settings: QpSettings,
+    /// `qp_settings` with a primal-dual warm start ([`QpParts::solve`]).
+    qp_warm_settings: QpSettings,
     tol: f64,
     max_iter: u32,
     homes: Vec<Home>,
@@ -157,6 +190,8 @@ pub struct SqpSolver<O> {
     /// `rti`: the QP's matrices are those of the point, for the pattern of fixed variables of
     /// the parts ([`OcpSolver::prepare`]).
     prepared: bool,
+    /// The prepared Hessian was projected (some stage block was not positive definite).
+    prepared_projection: bool,
     /// Solves that used a preparation since the solver was built.
     prepared_solves: usize,
 }
@@ -212,6 +247,11 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             ocp,
             mode: settings.sqp.mode,
             hessian: settings.sqp.hessian,
+            qp_warm_settings: QpSettings {
+                warm_start: WarmStart::PrimalDual,
+                warm_min: QP_WARM_MIN,
+                ..qp_settings.clone()
+            },
             qp_settings,
             tol: settings.tol,
             max_iter: settings.max_iter,
@@ -237,8 +277,19 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             qp_iterations: 0,
             projected_qps: 0,
             prepared: false,
+            prepared_projection: false,
             prepared_solves: 0,
         })
+    }
+
+    /// Whether every QP's exact Hessian is regularised stage by stage before its first attempt
+    /// ([`regularize`]): in `rti` mode with `hessian = "projected"`. The real-time iteration's
+    /// feedback then has no indefinite QP to fall back from, and its preparation does the
+    /// projection off the latency. Not with `"exact"`: the full OCP's exact Hessian is
+    /// indefinite at nearly every point and its QP converges anyway; projected first, its RTI
+    /// tracked the converged SQP 17% worse by RMS (`docs/ocp.md`).
+    fn regularizes_first(&self) -> bool {
+        self.mode == SqpMode::Rti && self.hessian == SqpHessian::Projected
     }
 
     /// QP iterations of the last solve (all its SQP iterations together).
@@ -420,9 +471,19 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                 &self.point.lambda
             };
             self.ocp.hessian_values(&self.point.x, 1.0, lambda, &mut self.hess);
+            let first = self.regularizes_first();
             if let Some(parts) = self.parts.as_mut() {
                 parts.staging.fill_matrices(&mut parts.qp, &self.jac, &self.hess, 0.0);
-                self.prepared = true;
+                // The real-time iteration regularises its Hessian before the QP
+                // ([`Self::regularizes_first`]); a block that is not finite leaves nothing
+                // prepared (the feedback is then an unprepared solve, with its fall-backs).
+                let projected = if first {
+                    parts.regularizer.project(&mut parts.qp)
+                } else {
+                    Some(0)
+                };
+                self.prepared_projection = projected.unwrap_or(0) > 0;
+                self.prepared = projected.is_some();
             }
         }
     }
@@ -440,6 +501,11 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         self.qp_iterations = 0;
         self.prepared_solves += 1;
         Self::evaluate(&mut self.ocp, &self.point.x, &mut self.at);
+        // As the unprepared iteration: an objective that is not finite fails the solve (the
+        // rows and the gradient are the QP's data, which the QP refuses when they are not).
+        if !self.at.f.is_finite() {
+            return report(SolveStatus::Failed, 0, self.at.f, start);
+        }
         let Some(parts) = self.parts.as_mut() else {
             return report(SolveStatus::Failed, 0, f64::NAN, start);
         };
@@ -447,10 +513,23 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         parts
             .staging
             .fill_vectors(&mut parts.qp, &self.point.x, bounds, &self.at.grad, &self.at.g);
-        let status = nmpc_qp::solve_until(&mut parts.ws, &parts.qp, &mut parts.sol, deadline);
+        let status = parts.solve(&self.point, true, &self.qp_warm_settings, &self.qp_settings, deadline);
         self.qp_iterations = parts.ws.info().iterations;
+        if tracing() {
+            let info = parts.ws.info();
+            eprintln!(
+                "    feedback qp {status:?} its {} {:.0} us",
+                info.iterations,
+                info.solve_time.as_secs_f64() * 1e6
+            );
+        }
         match status {
-            QpStatus::Solved => parts.staging.read(&parts.sol, &mut self.dx, &mut self.qp_point),
+            QpStatus::Solved => {
+                if self.prepared_projection {
+                    self.projected_qps += 1;
+                }
+                parts.staging.read(&parts.sol, &mut self.dx, &mut self.qp_point);
+            }
             QpStatus::NotPositiveDefinite | QpStatus::NumericalTrouble | QpStatus::MaxIterations => {
                 // The prepared QP is not strictly convex: the QP of an unprepared iteration, with
                 // its fall-backs, at this point.
@@ -536,7 +615,8 @@ impl<O: Nlp + Staged> SqpSolver<O> {
     /// values are then in `hess`.
     fn solve_qp(&mut self, deadline: Option<Instant>, project: bool) -> std::result::Result<bool, SolveStatus> {
         let mut exact = self.hessian != SqpHessian::Cost;
-        let mut project = project;
+        let first = self.regularizes_first();
+        let mut project = project || first;
         let mut delta = 0.0;
         loop {
             if exact {
@@ -561,9 +641,10 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                 &self.hess,
                 delta,
             );
+            let mut changed = 0;
             if exact && project {
                 match parts.regularizer.project(&mut parts.qp) {
-                    Some(changed) if changed > 0 => {}
+                    Some(c) if c > 0 || first => changed = c,
                     // Every block is semidefinite already (the QP failed for another reason), or
                     // one is not finite: the cost's Hessian next.
                     _ => {
@@ -572,7 +653,9 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                     }
                 }
             }
-            let status = nmpc_qp::solve_until(&mut parts.ws, &parts.qp, &mut parts.sol, deadline);
+            // The exact Hessian's QP starts from the point's multipliers; the fall-backs'
+            // (another Hessian) start cold.
+            let status = parts.solve(&self.point, exact, &self.qp_warm_settings, &self.qp_settings, deadline);
             self.qp_iterations += parts.ws.info().iterations;
             let info = parts.ws.info();
             if tracing() {
@@ -588,7 +671,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             }
             match status {
                 QpStatus::Solved => {
-                    if exact && project {
+                    if exact && project && changed > 0 {
                         self.projected_qps += 1;
                     }
                     parts.staging.read(&parts.sol, &mut self.dx, &mut self.qp_point);

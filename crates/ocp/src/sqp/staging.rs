@@ -410,6 +410,63 @@ impl Staging {
         }
     }
 
+    /// Writes the QP's start at the step `Δ = 0` into `sol`, for a primal-dual warm start of the
+    /// interior point: the multipliers are the point's (`read`'s map backwards; the copies'
+    /// identity rows, which the NLP does not have, start at zero), and every inequality slack is
+    /// its side's distance at the point (`qp`'s bounds, filled by [`fill_vectors`](Self::fill_vectors)).
+    /// The interior point pushes both off zero itself (`warm_min`). No allocation.
+    pub(crate) fn write_start(&self, qp: &OcpQp, point: &Point, sol: &mut Solution) {
+        for (k, st) in qp.stages.iter().enumerate() {
+            sol.x[k].fill(0.0);
+            sol.u[k].fill(0.0);
+            let (nbu, nbx) = (self.dims.stage(k).nbu(), self.dims.stage(k).nbx());
+            let (t_l, t_u) = (&mut sol.t_lb[k], &mut sol.t_ub[k]);
+            for j in 0..nbu {
+                t_l[j] = -st.lbu[j];
+                t_u[j] = st.ubu[j];
+            }
+            for j in 0..nbx {
+                t_l[nbu + j] = -st.lbx[j];
+                t_u[nbu + j] = st.ubx[j];
+            }
+            for i in 0..st.lg.len() {
+                t_l[nbu + nbx + i] = -st.lg[i];
+                t_u[nbu + nbx + i] = st.ug[i];
+            }
+            // An infinite side is masked out by the interior point; keep its slack finite.
+            for t in t_l.iter_mut().chain(t_u.iter_mut()) {
+                if !t.is_finite() {
+                    *t = 1.0;
+                }
+            }
+        }
+        for p in &mut sol.pi {
+            p.fill(0.0);
+        }
+        for (v, o) in self.own.iter().enumerate() {
+            let Some((s, slot)) = *o else { continue };
+            let nbu = self.dims.stage(s).nbu();
+            let b = match slot {
+                Slot::X(j) => nbu + j,
+                Slot::U(j) => j,
+            };
+            sol.lam_lb[s][b] = point.z_l[v];
+            sol.lam_ub[s][b] = point.z_u[v];
+        }
+        for (r, t) in self.rows.iter().enumerate() {
+            match *t {
+                RowTarget::None => {}
+                RowTarget::Dynamics(s, i) => sol.pi[s][i] = -point.lambda[r],
+                RowTarget::General(s, i) => {
+                    let c = self.dims.stage(s).nbu() + self.dims.stage(s).nbx() + i;
+                    let l = point.lambda[r];
+                    sol.lam_ub[s][c] = l.max(0.0);
+                    sol.lam_lb[s][c] = (-l).max(0.0);
+                }
+            }
+        }
+    }
+
     /// Reads the step `dx` (zero on fixed variables) and the QP's multipliers, in the NLP's signs
     /// (`∇f + ∇gᵀλ − z_l + z_u = 0`), into `out`.
     pub(crate) fn read(&self, sol: &Solution, dx: &mut [f64], out: &mut Point) {
