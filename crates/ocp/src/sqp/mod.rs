@@ -534,7 +534,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                 // The prepared QP is not strictly convex: the QP of an unprepared iteration, with
                 // its fall-backs, at this point.
                 self.ocp.jacobian_values(&self.point.x, &mut self.jac);
-                if let Err(status) = self.solve_qp(deadline, false) {
+                if let Err(status) = self.solve_qp(deadline, false, false) {
                     return report(status, 1, self.at.f, start);
                 }
             }
@@ -576,7 +576,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
 
     /// One SQP iteration from the current point: the QP, the line search, the new point.
     fn step(&mut self, deadline: Option<Instant>) -> std::result::Result<(), SolveStatus> {
-        let exact = self.solve_qp(deadline, false)?;
+        let exact = self.solve_qp(deadline, false, true)?;
         let mut alpha = self.line_search();
         // The exact Hessian's step, cut short by the line search, along which the Lagrangian
         // curves down: the QP was not convex on the step's subspace (the interior point's
@@ -593,7 +593,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             if tracing() {
                 eprintln!("    alpha {alpha:.2e} with negative curvature along the step: projected");
             }
-            self.solve_qp(deadline, true)?;
+            self.solve_qp(deadline, true, true)?;
             alpha = self.line_search();
         }
         if tracing() {
@@ -609,12 +609,19 @@ impl<O: Nlp + Staged> SqpSolver<O> {
     }
 
     /// The QP of the step, solved into `dx` and `qp_point` (module docs, "One iteration"):
-    /// with the exact Hessian if asked for (projected from the start if `project`), falling back
-    /// to the projected, then to the cost's Hessian, then to the cost's plus `δI`, until the QP
-    /// is strictly convex. Returns whether the step is the exact, unprojected Hessian's, whose
-    /// values are then in `hess`.
-    fn solve_qp(&mut self, deadline: Option<Instant>, project: bool) -> std::result::Result<bool, SolveStatus> {
+    /// with the exact Hessian if asked for (projected from the start if `project`), from the
+    /// point's multipliers if `warm_first` and then cold, falling back to the projected, then to
+    /// the cost's Hessian, then to the cost's plus `δI`, until the QP is strictly convex.
+    /// Returns whether the step is the exact, unprojected Hessian's, whose values are then in
+    /// `hess`.
+    fn solve_qp(
+        &mut self,
+        deadline: Option<Instant>,
+        project: bool,
+        warm_first: bool,
+    ) -> std::result::Result<bool, SolveStatus> {
         let mut exact = self.hessian != SqpHessian::Cost;
+        let mut warm = warm_first && exact;
         let first = self.regularizes_first();
         let mut project = project || first;
         let mut delta = 0.0;
@@ -653,14 +660,14 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                     }
                 }
             }
-            // The exact Hessian's QP starts from the point's multipliers; the fall-backs'
-            // (another Hessian) start cold.
-            let status = parts.solve(&self.point, exact, &self.qp_warm_settings, &self.qp_settings, deadline);
+            // The exact Hessian's QP starts from the point's multipliers first; the fall-backs
+            // start cold.
+            let status = parts.solve(&self.point, warm, &self.qp_warm_settings, &self.qp_settings, deadline);
             self.qp_iterations += parts.ws.info().iterations;
             let info = parts.ws.info();
             if tracing() {
                 eprintln!(
-                    "    qp {status:?} its {} exact {exact} project {project} delta {delta:.1e} res {:.1e} {:.1e} {:.1e} mu {:.1e} {:.0} us",
+                    "    qp {status:?} its {} exact {exact} warm {warm} project {project} delta {delta:.1e} res {:.1e} {:.1e} {:.1e} mu {:.1e} {:.0} us",
                     info.iterations,
                     info.res_stat,
                     info.res_eq,
@@ -680,7 +687,14 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                 QpStatus::NotPositiveDefinite | QpStatus::NumericalTrouble | QpStatus::MaxIterations
                     if exact || delta < DELTA_MAX =>
                 {
-                    if exact && !project && self.hessian == SqpHessian::Projected {
+                    // A warm start shows a QP's indefiniteness at once (its barrier weights are
+                    // the solution's), where a cold one's large weights (`μ0 = 1e8`) often carry
+                    // it to a minimum: the same QP cold next, then the fall-backs. The warm
+                    // start alone failed 17 of Table 3's full (paper) obstacle + band solves at
+                    // k = 10 against 12 cold (`docs/ocp.md`, "Faster QPs").
+                    if warm {
+                        warm = false;
+                    } else if exact && !project && self.hessian == SqpHessian::Projected {
                         project = true;
                     } else if exact {
                         exact = false;
