@@ -159,6 +159,8 @@ pub struct SqpSolver<O> {
     qp_settings: QpSettings,
     /// `qp_settings` with a primal-dual warm start ([`QpParts::solve`]).
     qp_warm_settings: QpSettings,
+    /// Whether this solve's exact-Hessian QPs start from the point (`run`).
+    qp_warm: bool,
     tol: f64,
     max_iter: u32,
     homes: Vec<Home>,
@@ -253,6 +255,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
                 ..qp_settings.clone()
             },
             qp_settings,
+            qp_warm: true,
             tol: settings.tol,
             max_iter: settings.max_iter,
             homes,
@@ -421,8 +424,19 @@ impl<O: Nlp + Staged> SqpSolver<O> {
         Self::evaluate(&mut self.ocp, &self.point.x, &mut self.at);
         self.ocp.jacobian_values(&self.point.x, &mut self.jac);
         let mut iterations = 0u32;
+        self.qp_warm = true;
+        let mut last = f64::INFINITY;
         loop {
             let (scaled, dual, primal, compl) = self.optimality();
+            // The QPs start from the point while the optimality error falls; once it rises, the
+            // rest of the solve starts them cold. A QP that is not convex has more than one KKT
+            // point, and a warm start can land on another one at every iteration: traced, the
+            // projected SQP went round a cycle of four full steps until its 300-iteration limit
+            // (`benches/tests/sqp_tail.rs`: obstacle + band, direct, k = 20, t = 1.2 s).
+            if scaled.max(primal) > last {
+                self.qp_warm = false;
+            }
+            last = scaled.max(primal);
             if tracing() {
                 let [_, _, g_l, g_u] = &self.bounds;
                 let worst = (0..self.at.g.len())
@@ -576,7 +590,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
 
     /// One SQP iteration from the current point: the QP, the line search, the new point.
     fn step(&mut self, deadline: Option<Instant>) -> std::result::Result<(), SolveStatus> {
-        let exact = self.solve_qp(deadline, false, true)?;
+        let exact = self.solve_qp(deadline, false, self.qp_warm)?;
         let mut alpha = self.line_search();
         // The exact Hessian's step, cut short by the line search, along which the Lagrangian
         // curves down: the QP was not convex on the step's subspace (the interior point's
@@ -593,7 +607,7 @@ impl<O: Nlp + Staged> SqpSolver<O> {
             if tracing() {
                 eprintln!("    alpha {alpha:.2e} with negative curvature along the step: projected");
             }
-            self.solve_qp(deadline, true, true)?;
+            self.solve_qp(deadline, true, self.qp_warm)?;
             alpha = self.line_search();
         }
         if tracing() {
