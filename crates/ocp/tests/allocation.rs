@@ -126,15 +126,19 @@ fn sqp_full_steps_and_solves_make_no_rust_allocation_after_warm_up() {
 
 /// The stage-wise projection of the Hessian (`hessian = "projected"`) allocates nothing either:
 /// its memory is sized with the QP's, and the scene makes it project during the counted steps.
+/// The converged SQP projects only where a step curves down; since its QPs start from the point
+/// (2026-12-18) this scene's converged solves no longer do, so the real-time iteration, which
+/// projects every indefinite prepared Hessian, runs it too.
 #[test]
 fn sqp_projected_hessian_makes_no_rust_allocation_after_warm_up() {
-    let projected = run_hessian::<Problem>(
-        SolverKind::Sqp,
-        SqpHessian::Projected,
-        Formulation::Differential,
-        2.5,
-        50,
-    ) + run_hessian::<Problem>(SolverKind::Sqp, SqpHessian::Projected, Formulation::Direct, 2.5, 50);
+    let mut projected = 0;
+    for mode in [SqpMode::Converged, SqpMode::Rti] {
+        for formulation in [Formulation::Differential, Formulation::Direct] {
+            let n = run_sqp::<Problem>(SolverKind::Sqp, SqpHessian::Projected, mode, formulation, 2.5, 50)[0];
+            println!("{mode:?}, {formulation:?}: {n} QPs with a projected Hessian");
+            projected += n;
+        }
+    }
     println!("QPs with a projected Hessian during the counted steps: {projected}");
     assert!(
         projected > 0,
