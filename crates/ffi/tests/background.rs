@@ -164,13 +164,16 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(oc
     let _turn = real_time();
     let mut ctl = Ctl::new(ocp.config).unwrap();
     let q0 = start_q();
+    // Per goal: cycles to the first command that moves, and the failed solves reported before it.
     let mut delays = Vec::new();
+    let mut failures = Vec::new();
     // What the cycles after each goal reported, for the failure message.
     let mut traces = Vec::new();
     for run in 0..5 {
         let t_reset = run as f64 * 10.0;
         assert_reset(ctl.reset(t_reset, &q0), &ctl);
         let start = Instant::now();
+        let mut failed = 0;
         // Hold still for 0.3 s (solves keep coming), then set a goal that starts at once (the
         // paper's 1.5 s motion), and find the first command that moves. A shortest-duration goal
         // runs at a limit and takes its first solve 13-15 iterations, close to the 30 ms deadline
@@ -183,6 +186,9 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(oc
             }
             let (s, cmd, info) = ctl.step(t, &q0);
             assert!(s.wrote_command(), "run {run}, cycle {i}: {s:?} {}", ctl.error());
+            if i >= 75 && info.flags & FAILED != 0 {
+                failed += 1;
+            }
             if i >= 75 && (info.solved != 0 || info.flags != 0) {
                 traces.push(format!(
                     "run {run} +{} ms: solved {} flags {:#x} status {} {} it {:.1} ms",
@@ -198,24 +204,31 @@ fn a_goal_set_while_running_takes_effect_within_a_solve_and_a_control_horizon(oc
                 assert!(i >= 75, "moved before the goal");
                 // The command for t + H is the first to move.
                 delays.push((i - 75 + 1) as f64 * H);
+                failures.push(failed);
                 break;
             }
         }
     }
     println!(
-        "{}: goal delays: {:?} ms",
+        "{}: goal delays: {:?} ms, failed solves before each: {failures:?}",
         ocp.name,
         delays.iter().map(|d| (d * 1e3).round()).collect::<Vec<_>>()
     );
     assert_eq!(delays.len(), 5, "every goal moved the arm:\n{}", traces.join("\n"));
-    let worst = delays.iter().copied().fold(0.0, f64::max);
     // The design gives the decomposed OCP the solver's lead (36 ms) plus the solve of the new
-    // goal (a few ms); `goal_delay` allows a solve at its deadline and a control horizon.
-    assert!(
-        worst <= ocp.goal_delay + 1e-9,
-        "a goal took {worst} s to take effect:\n{}",
-        traces.join("\n")
-    );
+    // goal (a few ms); `goal_delay` allows a solve at its deadline and a control horizon. A solve
+    // that fails (its deadline, on a slow or loaded machine: CI saw IPOPT at 11 ms per iteration
+    // on 2026-12-22, with the full OCP's goals failing 1-2 solves each) is followed by the next,
+    // so each failed solve reported before the arm moves allows one more `goal_delay`. A lost
+    // hand-over reports no failure and still fails the test.
+    for (run, (&delay, &failed)) in delays.iter().zip(&failures).enumerate() {
+        let allowed = ocp.goal_delay * (1 + failed) as f64;
+        assert!(
+            delay <= allowed + 1e-9,
+            "goal {run} took {delay} s to take effect after {failed} failed solves (allowed {allowed} s):\n{}",
+            traces.join("\n")
+        );
+    }
 }
 
 #[cfg(feature = "fault-injection")]
@@ -388,7 +401,7 @@ fn obstacles_re_sent_every_cycle_do_not_starve_the_plans(ocp: &Ocp) {
     const CYCLES: usize = 1500;
     let start = Instant::now();
     let mut q = q0;
-    let (mut adopted, mut stopping, mut cycles) = (0, 0, 0);
+    let (mut adopted, mut failed, mut stopping, mut cycles) = (0, 0, 0, 0);
     for i in 0..CYCLES + SETTLE_CYCLES {
         pace(start, i);
         let t = i as f64 * H;
@@ -397,6 +410,7 @@ fn obstacles_re_sent_every_cycle_do_not_starve_the_plans(ocp: &Ocp) {
         assert!(s.wrote_command(), "cycle {i}: {s:?}");
         if i < CYCLES {
             adopted += usize::from(info.solved != 0);
+            failed += usize::from(info.flags & FAILED != 0);
         }
         let stopped = info.flags & NMPC_FLAG_STOPPING != 0;
         stopping += usize::from(stopped);
@@ -408,15 +422,21 @@ fn obstacles_re_sent_every_cycle_do_not_starve_the_plans(ocp: &Ocp) {
     }
     let error = goal_error(&ctl, &q, GOAL);
     println!(
-        "{}: re-sent obstacles: {adopted} plans adopted in {CYCLES} cycles, {stopping} stopping cycles, final error {:.4} mm after {:.2} s",
+        "{}: re-sent obstacles: {adopted} plans adopted and {failed} failed solves in {CYCLES} cycles, {stopping} stopping cycles, final error {:.4} mm after {:.2} s",
         ocp.name,
         error * 1e3,
         cycles as f64 * H
     );
-    // One plan per control horizon (40 ms = 10 cycles) when nothing starves them: 150; solves
-    // over the deadline cost some, so the bound is loose: a starved hand-over adopts one (CI, at
-    // 4-5 ms per IPOPT iteration, adopted 77).
-    assert!(adopted >= 40, "{adopted} plans adopted in {CYCLES} cycles");
+    // One solve per control horizon (40 ms = 10 cycles) when nothing starves them: 150. A
+    // starved hand-over adopts none (1 plan in 1,000 cycles, issue 17): each re-send replaced
+    // the set-up, and a solve that succeeds for a replaced set-up is not a failed solve. A solve
+    // over its deadline is reported as failed, so a solver too slow for this machine shows as
+    // failures, not as starvation: CI at 4-5 ms per IPOPT iteration adopted 77; on 2026-12-22,
+    // at 11 ms per iteration, 28.
+    assert!(
+        adopted + failed >= 40,
+        "{adopted} plans adopted and {failed} failed solves in {CYCLES} cycles"
+    );
     assert!(error < 0.01, "final error {error} m");
 }
 
