@@ -123,7 +123,7 @@ fn main() -> ExitCode {
             Ok(e) => {
                 let rt = e.metrics.real_time;
                 println!(
-                    "{} ({}; {} cycles, {} solves, {} misses, {} fallback cycles, {} stops; {:.2} s)",
+                    "{} ({}; {} cycles, {} solves, {} misses, {} fallback cycles, {} stops, step() p99 {:.2} ms; {:.2} s)",
                     if e.metrics.passed() { "pass" } else { "FAIL" },
                     match (rt.timing, rt.mode) {
                         (Timing::Deterministic, _) => "deterministic",
@@ -135,6 +135,7 @@ fn main() -> ExitCode {
                     e.metrics.solves.misses,
                     rt.fallback_cycles,
                     rt.stops,
+                    rt.steps.p99 * 1e3,
                     e.trace.run.wall_seconds
                 );
                 evaluations.push(e);

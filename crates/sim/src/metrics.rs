@@ -26,6 +26,11 @@
 //!   information a command came from, `t - data_time` (the time since the state its plan was
 //!   solved from was current). A change of the goal or of an obstacle at `t_c` reaches the
 //!   commands at the latest after this latency plus a cycle.
+//! * `step()` calls ([`StepStats`]): the wall time of every cycle's call, median, p99 and
+//!   maximum (nearest rank), and the calls longer than the robot cycle. In synchronous mode a
+//!   call holds the solve it starts (and the RTI's preparation); in background mode it is the
+//!   non-blocking call alone. In deterministic timing the deadline is off, so these are the
+//!   times of unbounded solves.
 //!
 //! The verdict fails a run that collides, violates a constraint (joint limits, band, widened
 //! spheres), stops after the first plan (a deadline miss or a failed solve left the arm without
@@ -108,6 +113,23 @@ pub struct SolveStats {
     pub iterations_max: u32,
 }
 
+/// The wall times of a run's `step()` calls, one per cycle (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepStats {
+    /// Calls.
+    pub count: usize,
+    /// Median (nearest rank), s.
+    pub median: f64,
+    /// 99th percentile (nearest rank), s.
+    pub p99: f64,
+    /// Maximum, s.
+    pub max: f64,
+    /// The robot cycle the times are compared with, s.
+    pub cycle: f64,
+    /// Calls longer than the cycle.
+    pub over_cycle: usize,
+}
+
 /// How the run went in time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RealTime {
@@ -123,6 +145,8 @@ pub struct RealTime {
     pub stop_cycles: usize,
     /// Worst age of a command's information, s (module docs).
     pub worst_reaction: f64,
+    /// The `step()` calls' wall times.
+    pub steps: StepStats,
 }
 
 /// Every metric of one run.
@@ -276,7 +300,7 @@ impl Metrics {
                 .iter()
                 .filter(|s| s.info.flags & flags::STOPPING != 0)
                 .count(),
-            real_time: real_time(trace),
+            real_time: real_time(trace, h),
         }
     }
 
@@ -320,7 +344,32 @@ impl Metrics {
     }
 }
 
-fn real_time(trace: &Trace) -> RealTime {
+/// The value of nearest rank `p` of `sorted` (not empty).
+fn nearest_rank(sorted: &[f64], p: f64) -> f64 {
+    let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+fn step_stats(trace: &Trace, cycle: f64) -> StepStats {
+    let mut seconds: Vec<f64> = trace.run.samples.iter().map(|s| s.step_seconds).collect();
+    if seconds.is_empty() {
+        return StepStats {
+            cycle,
+            ..StepStats::default()
+        };
+    }
+    seconds.sort_by(f64::total_cmp);
+    StepStats {
+        count: seconds.len(),
+        median: nearest_rank(&seconds, 0.5),
+        p99: nearest_rank(&seconds, 0.99),
+        max: seconds[seconds.len() - 1],
+        cycle,
+        over_cycle: seconds.iter().filter(|&&s| s > cycle).count(),
+    }
+}
+
+fn real_time(trace: &Trace, cycle: f64) -> RealTime {
     let run = &trace.run;
     let first_plan = run.samples.iter().position(|s| s.data_time.is_finite());
     let after = first_plan.map_or(&[][..], |i| &run.samples[i..]);
@@ -346,6 +395,7 @@ fn real_time(trace: &Trace) -> RealTime {
             .map(|s| s.t - s.data_time)
             // From the set-up at t = 0 to the first command from a plan, then the ages.
             .fold(first_plan.map_or(f64::INFINITY, |i| run.samples[i].t), f64::max),
+        steps: step_stats(trace, cycle),
     }
 }
 
@@ -369,14 +419,13 @@ fn solve_stats(scenario: &Scenario, trace: &Trace) -> SolveStats {
     seconds.sort_by(f64::total_cmp);
     let mean = seconds.iter().sum::<f64>() / n;
     let std_dev = (seconds.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / n).sqrt();
-    let rank = |p: f64| ((p * n).ceil() as usize).clamp(1, solves.len()) - 1;
     SolveStats {
         count: solves.len(),
         failed: solves.iter().filter(|s| !s.info.solved).count(),
         mean,
         std_dev,
-        median: seconds[rank(0.5)],
-        p99: seconds[rank(0.99)],
+        median: nearest_rank(&seconds, 0.5),
+        p99: nearest_rank(&seconds, 0.99),
         max: seconds[seconds.len() - 1],
         deadline,
         misses: solves
@@ -435,6 +484,7 @@ mod tests {
                         flags,
                     },
                     data_time,
+                    step_seconds: 0.0,
                 })
                 .collect(),
             motion_end: 0.0,
@@ -480,5 +530,24 @@ mod tests {
             failures.iter().any(|f| f.starts_with("stopped 2 times (3 cycles)")),
             "{failures:?}"
         );
+    }
+
+    #[test]
+    fn step_times_are_counted_every_cycle_by_nearest_rank() {
+        let (scenario, mut trace) = held(&[(0.0, 0); 200]);
+        // 0.1, 0.2, ..., 20 ms, shuffled: the statistics must not depend on the order.
+        for (i, s) in trace.run.samples.iter_mut().enumerate() {
+            s.step_seconds = ((i * 37) % 200 + 1) as f64 * 1e-4;
+        }
+        let m = Metrics::new(&scenario, &trace);
+        let steps = m.real_time.steps;
+        assert_eq!(steps.count, 200);
+        assert!((steps.median - 100.0e-4).abs() < 1e-15, "{}", steps.median);
+        assert!((steps.p99 - 198.0e-4).abs() < 1e-15, "{}", steps.p99);
+        assert!((steps.max - 200.0e-4).abs() < 1e-15, "{}", steps.max);
+        assert_eq!(steps.cycle, scenario.config.controller.cycle);
+        // The cycle is 4 ms: 4.1 ms and above, 160 calls.
+        assert_eq!(steps.cycle, 0.004);
+        assert_eq!(steps.over_cycle, 160);
     }
 }

@@ -39,7 +39,7 @@ pub(crate) fn verdict(m: &Metrics) -> String {
     if m.passed() { "pass".into() } else { "FAIL".into() }
 }
 
-const COLUMNS: [Column; 16] = [
+const COLUMNS: [Column; 17] = [
     ("scenario", |e| e.scenario.name.clone()),
     ("verdict", |e| verdict(&e.metrics)),
     ("timing, mode", |e| {
@@ -119,6 +119,18 @@ const COLUMNS: [Column; 16] = [
             s.max * 1e3,
             s.misses,
             s.deadline * 1e3
+        )
+    }),
+    ("step() ms: median, p99, max; over the cycle", |e| {
+        let s = e.metrics.real_time.steps;
+        format!(
+            "{:.2}, {:.2}, {:.2}; {} of {} > {:.0} ms",
+            s.median * 1e3,
+            s.p99 * 1e3,
+            s.max * 1e3,
+            s.over_cycle,
+            s.count,
+            s.cycle * 1e3
         )
     }),
 ];

@@ -59,6 +59,10 @@ pub struct Sample {
     /// When the state that the followed plan was solved from was current, s (`-inf` before the
     /// first plan): the command's information is this old.
     pub data_time: f64,
+    /// Wall time of the `step()` call that produced the command, s: in synchronous mode the
+    /// solve (and the RTI's preparation) inside it included, in background mode the
+    /// non-blocking call alone (the loop's pacing sleep is not counted).
+    pub step_seconds: f64,
 }
 
 /// A finished run of one scenario.
@@ -157,13 +161,16 @@ impl Driver {
         }
     }
 
-    /// One cycle at `t`; in background mode first waits until `t` of wall time.
-    fn step(&mut self, t: f64, measured: &Vector6<f64>) -> nmpc_ocp::Result<(Vector6<f64>, StepInfo, f64)> {
+    /// One cycle at `t`; in background mode first waits until `t` of wall time. Returns the
+    /// command, the report, the command's data time and the wall time of the `step()` call.
+    fn step(&mut self, t: f64, measured: &Vector6<f64>) -> nmpc_ocp::Result<(Vector6<f64>, StepInfo, f64, f64)> {
         match self {
             Self::Inline(c, lag) => {
+                let called = Instant::now();
                 let (q, info) = c.step(t, measured)?;
+                let step_seconds = called.elapsed().as_secs_f64();
                 let data_time = c.prediction().map_or(f64::NEG_INFINITY, |(t0, _)| t0 - *lag);
-                Ok((q, info, data_time))
+                Ok((q, info, data_time, step_seconds))
             }
             Self::Background { engine, start } => {
                 let due = *start + Duration::from_secs_f64(t);
@@ -171,11 +178,13 @@ impl Driver {
                 if due > now {
                     std::thread::sleep(due - now);
                 }
+                let called = Instant::now();
                 let (q, info, _) = engine.step(t, Some(measured))?;
+                let step_seconds = called.elapsed().as_secs_f64();
                 let data_time = engine
                     .plan_start()
                     .map_or(f64::NEG_INFINITY, |t0| t0 - engine.solve_lead());
-                Ok((q, info, data_time))
+                Ok((q, info, data_time, step_seconds))
             }
         }
     }
@@ -220,7 +229,7 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
         }
         let q = servo.position();
         let measured = noise.as_mut().map_or(q, |n| n.measure(&q));
-        let (command, info, data_time) = c.step(t, &measured).map_err(controller_error)?;
+        let (command, info, data_time, step_seconds) = c.step(t, &measured).map_err(controller_error)?;
         let q = servo.step(&command);
         let t = t + h;
         samples.push(Sample {
@@ -230,6 +239,7 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
             reference: c.reference().position(t),
             info,
             data_time,
+            step_seconds,
         });
     }
     Ok(Run {

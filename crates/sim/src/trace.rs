@@ -141,6 +141,7 @@ impl Trace {
                 "solve_ms",
                 "iterations",
                 "flags",
+                "step_ms",
             ]
             .map(String::from),
         );
@@ -171,11 +172,12 @@ impl Trace {
             push(r.wrist_clearance);
             push(r.tool_clearance);
             line.push_str(&format!(
-                ",{},{:.4},{},{}",
+                ",{},{:.4},{},{},{:.4}",
                 u8::from(s.info.solved),
                 s.info.solve_seconds * 1e3,
                 s.info.iterations,
-                s.info.flags
+                s.info.flags,
+                s.step_seconds * 1e3
             ));
             writeln!(w, "{line}").map_err(write_error)?;
         }

@@ -347,6 +347,15 @@ fn report_holds_every_output() {
     assert!((t - e.trace.rows[499].t).abs() < 1e-9);
     let err: f64 = row[column("pos_err_norm")].parse().unwrap();
     assert!((err - e.trace.rows[499].position_error.norm()).abs() < 1e-12);
+    // Every cycle's step() call is timed, and the CSV holds its time.
+    let step_ms: f64 = row[column("step_ms")].parse().unwrap();
+    assert!(
+        (step_ms - e.trace.run.samples[499].step_seconds * 1e3).abs() < 1e-4,
+        "{step_ms}"
+    );
+    let steps = e.metrics.real_time.steps;
+    assert_eq!(steps.count, e.trace.rows.len());
+    assert!(steps.median > 0.0 && steps.median <= steps.p99 && steps.p99 <= steps.max);
     assert!(
         std::fs::read_to_string(dir.join("metrics.md"))
             .unwrap()
