@@ -151,15 +151,28 @@ fn settings(formulation: Formulation) -> ControllerSettings {
     s
 }
 
+/// `ocp.tol` of both solvers in the KKT-point cross-check (the controller's is 1e-8). At 1e-8,
+/// 50 of the 57 decomposed (differential) instances that missed the criterion on 2026-12-22 had
+/// the same objective (1e-6) at points up to 4e-4 apart, along the cost's flat directions: the
+/// stopping test, not the solvers, decided where they ended. At 1e-10, 6 such instances are
+/// left (`docs/ocp.md`, "Measured against IPOPT").
+const KKT_TOL: f64 = 1e-10;
+
 /// Solves every instance of the closed loops of `scenes` twice; returns the instances where IPOPT
 /// converged, those where the SQP reached the same KKT point (strictly: objective and primal),
 /// those where it converged to the same objective or a lower one, and the report.
-fn cross_check<O: Ocp + Clone>(formulation: Formulation, scenes: &[Scene]) -> (usize, usize, usize, Vec<String>) {
+fn cross_check<O: Ocp + Clone>(
+    formulation: Formulation,
+    tol: f64,
+    scenes: &[Scene],
+) -> (usize, usize, usize, Vec<String>) {
     let mut lines = Vec::new();
     let (mut compared, mut agreed, mut same_objective) = (0, 0, 0);
     for &scene in scenes {
         RECORDS.with_borrow_mut(|r| r.clear());
-        run::<O, Twin<O>>(settings(formulation), scene);
+        let mut s = settings(formulation);
+        s.ocp.tol = tol;
+        run::<O, Twin<O>>(s, scene);
         let records = RECORDS.with_borrow_mut(std::mem::take);
         let mut ipopt_ms: Vec<f64> = records.iter().map(|r| r.ipopt.seconds * 1e3).collect();
         let mut sqp_ms: Vec<f64> = records.iter().map(|r| r.sqp.seconds * 1e3).collect();
@@ -207,11 +220,15 @@ fn cross_check<O: Ocp + Clone>(formulation: Formulation, scenes: &[Scene]) -> (u
 }
 
 /// Issue 15's criterion on every scene: the same KKT point on at least 99% of the instances.
-/// Not met yet (`docs/ocp.md`, "The SQP backend": 160 of 225 for the decomposed OCP in the
-/// differential formulation); run with `--ignored`.
+/// Not met yet (`docs/ocp.md`, "Measured against IPOPT": at `KKT_TOL`, 211 of 225 for the
+/// decomposed OCP in the differential formulation, 209 in the direct one, 189 of 225 for the full
+/// (direct) one); run with `--ignored`.
 fn same_kkt_points<O: Ocp + Clone>(formulation: Formulation) {
-    let (compared, agreed, same, lines) =
-        cross_check::<O>(formulation, &[Scene::Free, Scene::Sphere, Scene::SphereAndBand]);
+    let (compared, agreed, same, lines) = cross_check::<O>(
+        formulation,
+        KKT_TOL,
+        &[Scene::Free, Scene::Sphere, Scene::SphereAndBand],
+    );
     println!(
         "{}\n{agreed} of {compared} instances at the same KKT point, {same} at the same or a lower objective",
         lines.join("\n")
@@ -229,7 +246,7 @@ fn same_kkt_points<O: Ocp + Clone>(formulation: Formulation) {
 /// SQP's objective 1.2e-6 below IPOPT's.
 fn same_objectives_without_obstacles<O: Ocp + Clone>() {
     for formulation in [Formulation::Differential, Formulation::Direct] {
-        let (compared, agreed, same, lines) = cross_check::<O>(formulation, &[Scene::Free]);
+        let (compared, agreed, same, lines) = cross_check::<O>(formulation, OcpSettings::default().tol, &[Scene::Free]);
         println!(
             "{}\n{agreed} of {compared} instances at the same KKT point, {same} at the same or a lower objective",
             lines.join("\n")
@@ -240,7 +257,7 @@ fn same_objectives_without_obstacles<O: Ocp + Clone>() {
 }
 
 #[test]
-#[ignore = "issue 15: the SQP reaches IPOPT's KKT point on 71% of the instances next to obstacles (docs/ocp.md)"]
+#[ignore = "issue 15: the SQP reaches IPOPT's KKT point on 94% of the instances (target 99%; docs/ocp.md)"]
 fn same_kkt_points_decomposed_differential() {
     same_kkt_points::<nmpc_ocp::Problem>(Formulation::Differential);
 }
