@@ -28,9 +28,10 @@
 //!   commands at the latest after this latency plus a cycle.
 //! * `step()` calls ([`StepStats`]): the wall time of every cycle's call, median, p99 and
 //!   maximum (nearest rank), and the calls longer than the robot cycle. In synchronous mode a
-//!   call holds the solve it starts (and the RTI's preparation); in background mode it is the
-//!   non-blocking call alone. In deterministic timing the deadline is off, so these are the
-//!   times of unbounded solves.
+//!   call holds the solve it starts (in real time the latency model also runs the RTI's
+//!   preparation right after it; otherwise a later call that does not solve runs it); in
+//!   background mode it is the non-blocking call alone. In deterministic timing the deadline is
+//!   off, so these are the times of unbounded solves.
 //!
 //! The verdict fails a run that collides, violates a constraint (joint limits, band, widened
 //! spheres), stops after the first plan (a deadline miss or a failed solve left the arm without

@@ -60,8 +60,8 @@ pub struct Sample {
     /// first plan): the command's information is this old.
     pub data_time: f64,
     /// Wall time of the `step()` call that produced the command, s: in synchronous mode the
-    /// solve (and the RTI's preparation) inside it included, in background mode the
-    /// non-blocking call alone (the loop's pacing sleep is not counted).
+    /// solve inside it included (and any RTI preparation it runs: [`crate::metrics`]), in
+    /// background mode the non-blocking call alone (the loop's pacing sleep is not counted).
     pub step_seconds: f64,
 }
 
