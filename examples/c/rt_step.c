@@ -18,6 +18,10 @@
  * one the controller must run without stopping). With deadline misses, the stops are reported
  * and the run fails only on the other targets: the machine was too slow for the scene, which is
  * what the counts say.
+ *
+ * It also reports, and does not judge, how real-time the machine itself was during the run: the
+ * calling thread's wake-up lateness after each cycle's sleep (what cyclictest measures) and the
+ * CPU time the hypervisor took from the machine (steal, from /proc/stat).
  */
 #define _GNU_SOURCE
 #include <math.h>
@@ -29,6 +33,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "nmpc_decomp.h"
 
@@ -45,6 +50,22 @@ static double now(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Steal time of all CPUs so far, s (the 8th field of /proc/stat's "cpu" line); -1 if unknown. */
+static double steal_seconds(void) {
+  FILE *f = fopen("/proc/stat", "r");
+  if (!f) return -1.0;
+  unsigned long long v[8] = {0};
+  const int n = fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2], &v[3], &v[4], &v[5],
+                       &v[6], &v[7]);
+  fclose(f);
+  const long hz = sysconf(_SC_CLK_TCK);
+  return n == 8 && hz > 0 ? (double)v[7] / (double)hz : -1.0;
+}
+
+static double seconds_between(const struct timespec *a, const struct timespec *b) {
+  return (double)(b->tv_sec - a->tv_sec) + 1e-9 * (double)(b->tv_nsec - a->tv_nsec);
 }
 
 static int compare(const void *a, const void *b) {
@@ -90,6 +111,7 @@ int main(int argc, char **argv) {
   heap_calls = 0;
 
   double *latency = malloc((size_t)calls * sizeof *latency);
+  double *lateness = malloc((size_t)calls * sizeof *lateness);
   long statuses[16] = {0};
   long stopping = 0, deadline = 0, degraded = 0, in_step = 0;
   double set_obstacles_max = 0.0;
@@ -99,7 +121,7 @@ int main(int argc, char **argv) {
   const double amplitude = 0.05, omega = 1.0;
   struct timespec next;
   clock_gettime(CLOCK_MONOTONIC, &next);
-  const double t_start = now();
+  const double t_start = now(), steal_start = steal_seconds();
   for (long i = 0; i < warmup + calls; ++i) {
     const double t = (double)i * h;
     if (i % per_goal == 0) {
@@ -125,6 +147,9 @@ int main(int argc, char **argv) {
     }
     /* The robot cycle: sleep until this call's slot. */
     clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);
+    struct timespec woke;
+    clock_gettime(CLOCK_MONOTONIC, &woke);
+    if (i >= warmup) lateness[i - warmup] = seconds_between(&next, &woke);
     next.tv_nsec += (long)lround(h * 1e9);
     while (next.tv_nsec >= 1000000000L) {
       next.tv_nsec -= 1000000000L;
@@ -160,7 +185,7 @@ int main(int argc, char **argv) {
       return 1;
     }
   }
-  const double wall = now() - t_start;
+  const double wall = now() - t_start, steal_end = steal_seconds();
   nmpc_controller_free(ctl);
 
   qsort(latency, (size_t)calls, sizeof *latency, compare);
@@ -174,7 +199,17 @@ int main(int argc, char **argv) {
   printf("statuses: OK %ld, DEGRADED %ld; cycles with STOPPING %ld, with DEADLINE_HIT %ld\n", statuses[NMPC_OK],
          degraded, stopping, deadline);
   printf("heap calls (malloc/calloc/realloc/free/memalign) inside step(): %ld\n", in_step);
+  qsort(lateness, (size_t)calls, sizeof *lateness, compare);
+  printf("the machine (reported, not judged): wake-up lateness of the calling thread p50 %.2f us, p99 %.2f us, "
+         "max %.2f us (%ld samples)",
+         lateness[calls / 2] * 1e6, lateness[(long)(0.99 * (double)(calls - 1))] * 1e6, lateness[calls - 1] * 1e6,
+         calls);
+  if (steal_start >= 0.0 && steal_end >= 0.0) {
+    printf("; CPU time stolen by the hypervisor %.3f s of %.1f s wall (all CPUs)", steal_end - steal_start, wall);
+  }
+  printf("\n");
   free(latency);
+  free(lateness);
   int failed = 0;
   if (in_step != 0) {
     fprintf(stderr, "FAILED: step() allocated %ld times after warm-up\n", in_step);
