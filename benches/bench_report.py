@@ -471,6 +471,8 @@ def rt_section(path):
     heap = grab(r"inside step\(\): (\d+)")
     status = grab(r"statuses: (.*)")
     fifo = grab(r"calling thread: (.*)")
+    machine = grab(r"^the machine: wake-up lateness of the calling thread (.*)$")
+    judged = grab(r"^latency targets \(p99 <= 50 us, max <= 1 ms\): (.*)$")
     out = ["| quantity | value | target |", "|---|---|---|"]
     if calls:
         out.append(
@@ -487,6 +489,10 @@ def rt_section(path):
         out.append(f"| statuses | {status[0]} | no stop while no deadline is missed |")
     if set_obstacles:
         out.append(f"| `set_obstacles()` max (not a `step()`; allocates on a new set-up) | {set_obstacles[0]} µs | |")
+    if machine:
+        out.append(f"| the machine's wake-up lateness (calling thread) | {machine[0]} | |")
+    if judged:
+        out.append(f"| latency targets | {judged[0]} | judged when the machine's jitter is within them |")
     if verdict:
         out.append(f"| verdict of `rt_step` | {verdict[0]} | |")
     return "\n".join(out)

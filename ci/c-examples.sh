@@ -9,8 +9,9 @@
 #     nothing;
 #  4. the real-time check (examples/c/rt_step.c): step() in background mode at the 4 ms cycle,
 #     obstacles re-sent every cycle, RT_CALLS calls (default 25,000, 100 s); fails on a heap
-#     call inside step() after warm-up, p99 > 50 us, max > 1 ms, or a stop while no deadline
-#     was missed;
+#     call inside step() after warm-up, p99 > 50 us or max > 1 ms (judged when the machine's own
+#     wake-up jitter, measured in the same run, is within them; else step()'s p99 above that
+#     jitter or its max above the cycle), or a stop while no deadline was missed;
 #  5. the fuzz targets under libFuzzer (cargo fuzz, coverage-guided; on stable Rust with
 #     --sanitizer none), from the committed corpus, FUZZ_SECONDS per target (docs/c-api.md).
 set -euo pipefail
