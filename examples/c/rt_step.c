@@ -119,7 +119,7 @@ int main(int argc, char **argv) {
   double *latency = malloc((size_t)calls * sizeof *latency);
   double *lateness = malloc((size_t)calls * sizeof *lateness);
   long statuses[16] = {0};
-  long stopping = 0, deadline = 0, degraded = 0, in_step = 0;
+  long stopping = 0, deadline = 0, degraded = 0, in_step = 0, wakes = 0, overruns = 0;
   double set_obstacles_max = 0.0;
   const long per_goal = (long)lround(5.0 / h);
   /* The spheres: centres c0 + A sin(w t) e, off the path by some 0.7 m. */
@@ -151,11 +151,19 @@ int main(int argc, char **argv) {
       }
       spheres[k].radius = 0.05;
     }
-    /* The robot cycle: sleep until this call's slot. */
+    /* The robot cycle: sleep until this call's slot. The wake-up lateness measures the machine
+     * only when the sleep began before the slot (not after a reset, or when the last cycle overran). */
+    struct timespec slept, woke;
+    clock_gettime(CLOCK_MONOTONIC, &slept);
     clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);
-    struct timespec woke;
     clock_gettime(CLOCK_MONOTONIC, &woke);
-    if (i >= warmup) lateness[i - warmup] = seconds_between(&next, &woke);
+    if (i >= warmup) {
+      if (seconds_between(&slept, &next) > 0.0) {
+        lateness[wakes++] = seconds_between(&next, &woke);
+      } else {
+        ++overruns;
+      }
+    }
     next.tv_nsec += (long)lround(h * 1e9);
     while (next.tv_nsec >= 1000000000L) {
       next.tv_nsec -= 1000000000L;
@@ -205,11 +213,13 @@ int main(int argc, char **argv) {
   printf("statuses: OK %ld, DEGRADED %ld; cycles with STOPPING %ld, with DEADLINE_HIT %ld\n", statuses[NMPC_OK],
          degraded, stopping, deadline);
   printf("heap calls (malloc/calloc/realloc/free/memalign) inside step(): %ld\n", in_step);
-  qsort(lateness, (size_t)calls, sizeof *lateness, compare);
-  const double late_p50 = lateness[calls / 2], late_p99 = lateness[(long)(0.99 * (double)(calls - 1))];
-  const double late_max = lateness[calls - 1];
-  printf("the machine: wake-up lateness of the calling thread p50 %.2f us, p99 %.2f us, max %.2f us (%ld samples)",
-         late_p50 * 1e6, late_p99 * 1e6, late_max * 1e6, calls);
+  if (wakes == 0) lateness[wakes++] = INFINITY; /* every cycle overran: nothing says the machine is quiet */
+  qsort(lateness, (size_t)wakes, sizeof *lateness, compare);
+  const double late_p50 = lateness[wakes / 2], late_p99 = lateness[(long)(0.99 * (double)(wakes - 1))];
+  const double late_max = lateness[wakes - 1];
+  printf("the machine: wake-up lateness of the calling thread p50 %.2f us, p99 %.2f us, max %.2f us (%ld samples; "
+         "%ld cycles that began past their slot, after a reset or an overrun, left out)",
+         late_p50 * 1e6, late_p99 * 1e6, late_max * 1e6, wakes, overruns);
   if (steal_start >= 0.0 && steal_end >= 0.0) {
     printf("; CPU time stolen by the hypervisor %.3f s of %.1f s wall (all CPUs)", steal_end - steal_start, wall);
   }
