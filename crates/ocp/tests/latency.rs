@@ -12,7 +12,7 @@
 mod common;
 
 use common::*;
-use nmpc_ocp::ipopt::{Point, SolveReport, Solver};
+use nmpc_ocp::ipopt::{SolveReport, Solver};
 use nmpc_ocp::{HorizonOcp, Nmpc, OcpSettings, OcpSolver, Problem, Result, flags};
 use std::time::Instant;
 
@@ -23,18 +23,7 @@ impl<const MS: u64> OcpSolver<Problem> for Slow<MS> {
     fn build(ocp: Problem, settings: &OcpSettings) -> Result<Self> {
         Ok(Self(OcpSolver::build(ocp, settings)?))
     }
-    fn ocp(&self) -> &Problem {
-        OcpSolver::ocp(&self.0)
-    }
-    fn ocp_mut(&mut self) -> &mut Problem {
-        OcpSolver::ocp_mut(&mut self.0)
-    }
-    fn point(&self) -> &Point {
-        OcpSolver::point(&self.0)
-    }
-    fn ocp_and_point_mut(&mut self) -> (&Problem, &mut Point) {
-        OcpSolver::ocp_and_point_mut(&mut self.0)
-    }
+    forward_solver!(0, Problem);
     fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
         let mut report = OcpSolver::solve(&mut self.0, warm, deadline);
         report.seconds = MS as f64 * 1e-3;

@@ -452,32 +452,10 @@ impl<O: Ocp> OcpSolver<O> for SplitTwin<O> {
         })
     }
 
-    fn ocp(&self) -> &O {
-        OcpSolver::ocp(&self.prepared)
-    }
-
-    fn ocp_mut(&mut self) -> &mut O {
-        OcpSolver::ocp_mut(&mut self.prepared)
-    }
-
-    fn point(&self) -> &Point {
-        OcpSolver::point(&self.prepared)
-    }
-
-    fn ocp_and_point_mut(&mut self) -> (&O, &mut Point) {
-        OcpSolver::ocp_and_point_mut(&mut self.prepared)
-    }
+    forward_solver!(prepared, O, prepare);
 
     fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
         OcpSolver::solve(&mut self.prepared, warm, deadline)
-    }
-
-    fn prepares(&self) -> bool {
-        OcpSolver::prepares(&self.prepared)
-    }
-
-    fn prepare(&mut self) {
-        OcpSolver::prepare(&mut self.prepared);
     }
 
     fn solve_prepared(&mut self, deadline: Option<Instant>) -> SolveReport {
@@ -570,33 +548,11 @@ impl<O: Ocp> OcpSolver<O> for Counted<O> {
         Ok(Self(SqpSolver::new(ocp, settings)?))
     }
 
-    fn ocp(&self) -> &O {
-        OcpSolver::ocp(&self.0)
-    }
-
-    fn ocp_mut(&mut self) -> &mut O {
-        OcpSolver::ocp_mut(&mut self.0)
-    }
-
-    fn point(&self) -> &Point {
-        OcpSolver::point(&self.0)
-    }
-
-    fn ocp_and_point_mut(&mut self) -> (&O, &mut Point) {
-        OcpSolver::ocp_and_point_mut(&mut self.0)
-    }
+    forward_solver!(0, O, prepare);
 
     fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
         BACKGROUND_SOLVES.fetch_add(1, Ordering::Relaxed);
         OcpSolver::solve(&mut self.0, warm, deadline)
-    }
-
-    fn prepares(&self) -> bool {
-        OcpSolver::prepares(&self.0)
-    }
-
-    fn prepare(&mut self) {
-        OcpSolver::prepare(&mut self.0);
     }
 
     fn solve_prepared(&mut self, deadline: Option<Instant>) -> SolveReport {

@@ -8,7 +8,7 @@
 mod common;
 
 use common::*;
-use nmpc_ocp::ipopt::{Nlp, OptionValue, Point, Sizes, SolveReport, Solver};
+use nmpc_ocp::ipopt::{Nlp, OptionValue, Sizes, SolveReport, Solver};
 use nmpc_ocp::{Backend, Nmpc, OcpSettings, OcpSolver, Problem, SolverKind};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
@@ -24,18 +24,7 @@ impl OcpSolver<Problem> for Counted {
     fn build(ocp: Problem, settings: &OcpSettings) -> nmpc_ocp::Result<Self> {
         Ok(Self(OcpSolver::build(ocp, settings)?))
     }
-    fn ocp(&self) -> &Problem {
-        self.0.ocp()
-    }
-    fn ocp_mut(&mut self) -> &mut Problem {
-        self.0.ocp_mut()
-    }
-    fn point(&self) -> &Point {
-        self.0.point()
-    }
-    fn ocp_and_point_mut(&mut self) -> (&Problem, &mut Point) {
-        self.0.ocp_and_point_mut()
-    }
+    forward_solver!(0, Problem);
     fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
         SOLVES.fetch_add(1, Ordering::Relaxed);
         self.0.solve(warm, deadline)

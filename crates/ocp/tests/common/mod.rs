@@ -12,6 +12,38 @@ use nmpc_kinematics::{JointLimits, Robot, orientation_error, pose_from_parts, sa
 use nmpc_ocp::ipopt::Nlp;
 use nmpc_ocp::{ControllerSettings, FullProblem, HorizonOcp, Nmpc, Problem};
 
+/// The [`OcpSolver`](nmpc_ocp::OcpSolver) methods that a test's wrapper of a solver forwards
+/// unchanged to its field `$inner`: the OCP and point accessors, and with `prepare` also
+/// `prepares` and `prepare`. The wrapper writes `build` and the solves it observes.
+#[allow(unused_macros)] // each test file uses a subset of `common`
+macro_rules! forward_solver {
+    ($inner:tt, $ocp:ty) => {
+        fn ocp(&self) -> &$ocp {
+            nmpc_ocp::OcpSolver::ocp(&self.$inner)
+        }
+        fn ocp_mut(&mut self) -> &mut $ocp {
+            nmpc_ocp::OcpSolver::ocp_mut(&mut self.$inner)
+        }
+        fn point(&self) -> &nmpc_ocp::ipopt::Point {
+            nmpc_ocp::OcpSolver::point(&self.$inner)
+        }
+        fn ocp_and_point_mut(&mut self) -> (&$ocp, &mut nmpc_ocp::ipopt::Point) {
+            nmpc_ocp::OcpSolver::ocp_and_point_mut(&mut self.$inner)
+        }
+    };
+    ($inner:tt, $ocp:ty, prepare) => {
+        forward_solver!($inner, $ocp);
+        fn prepares(&self) -> bool {
+            nmpc_ocp::OcpSolver::prepares(&self.$inner)
+        }
+        fn prepare(&mut self) {
+            nmpc_ocp::OcpSolver::prepare(&mut self.$inner);
+        }
+    };
+}
+#[allow(unused_imports)] // each test file uses a subset
+pub(crate) use forward_solver;
+
 /// Start and goal tool positions of the paper's motion (x, y); z is per scenario.
 pub const START_XY: (f64, f64) = (0.110, -0.350);
 pub const GOAL_XY: (f64, f64) = (0.780, 0.390);
