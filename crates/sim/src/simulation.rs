@@ -161,8 +161,20 @@ impl Driver {
         }
     }
 
-    /// One cycle at `t`; in background mode first waits until `t` of wall time. Returns the
-    /// command, the report, the command's data time and the wall time of the `step()` call.
+    /// Waits until `t` of wall time in background mode, as a cell's cycle comes on its clock;
+    /// the synchronous controller runs on the simulated clock and does not wait.
+    fn pace(&self, t: f64) {
+        if let Self::Background { start, .. } = self {
+            let due = *start + Duration::from_secs_f64(t);
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+        }
+    }
+
+    /// One cycle at `t`. Returns the command, the report, the command's data time and the wall
+    /// time of the `step()` call.
     fn step(&mut self, t: f64, measured: &Vector6<f64>) -> nmpc_ocp::Result<(Vector6<f64>, StepInfo, f64, f64)> {
         match self {
             Self::Inline(c, lag) => {
@@ -172,12 +184,7 @@ impl Driver {
                 let data_time = c.prediction().map_or(f64::NEG_INFINITY, |(t0, _)| t0 - *lag);
                 Ok((q, info, data_time, step_seconds))
             }
-            Self::Background { engine, start } => {
-                let due = *start + Duration::from_secs_f64(t);
-                let now = Instant::now();
-                if due > now {
-                    std::thread::sleep(due - now);
-                }
+            Self::Background { engine, .. } => {
                 let called = Instant::now();
                 let (q, info, _) = engine.step(t, Some(measured))?;
                 let step_seconds = called.elapsed().as_secs_f64();
@@ -223,6 +230,8 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
     let mut samples = Vec::with_capacity(cycles);
     for i in 0..cycles {
         let t = i as f64 * h;
+        // The cycle's obstacles are sent at its time, then its step() is called.
+        c.pace(t);
         if scenario.obstacle_updates == ObstacleUpdates::EveryCycle && i > 0 && !scenario.obstacles.is_empty() {
             c.set_obstacles(t, &scenario.obstacles_at(t))
                 .map_err(controller_error)?;
