@@ -35,6 +35,22 @@ struct Record {
     /// The objective at each one's point, evaluated by the same NLP.
     f_ipopt: f64,
     f_sqp: f64,
+    /// The largest violation of a row or variable bound at each one's point.
+    viol_ipopt: f64,
+    viol_sqp: f64,
+}
+
+/// The largest violation of a row bound or a variable bound at `x`.
+fn violation<O: Ocp>(nlp: &mut O, x: &[f64]) -> f64 {
+    let sizes = nlp.sizes();
+    let (n, m) = (sizes.variables, sizes.constraints);
+    let (mut x_l, mut x_u, mut g_l, mut g_u) = (vec![0.0; n], vec![0.0; n], vec![0.0; m], vec![0.0; m]);
+    nlp.bounds(&mut x_l, &mut x_u, &mut g_l, &mut g_u);
+    let mut g = vec![0.0; m];
+    nlp.constraints(x, &mut g);
+    let rows = (0..m).map(|r| (g_l[r] - g[r]).max(g[r] - g_u[r]));
+    let vars = (0..n).map(|v| (x_l[v] - x[v]).max(x[v] - x_u[v]));
+    rows.chain(vars).fold(0.0, f64::max)
 }
 
 thread_local! {
@@ -50,9 +66,18 @@ struct Twin<O: Ocp> {
 
 impl<O: Ocp + Clone> OcpSolver<O> for Twin<O> {
     fn build(ocp: O, settings: &OcpSettings) -> nmpc_ocp::Result<Self> {
+        let mut ipopt: Solver<O> = OcpSolver::build(ocp.clone(), settings)?;
+        // IPOPT relaxes every bound by `bound_relax_factor` (default 1e-8, relative) and
+        // projects only the variables back: with it, its points violated the jerk rows (bound
+        // ±137.4 rad/s³) by 1.37e-6 and were up to 5e-3 lower in the objective than the SQP's at
+        // the same point to 1e-8, the optimum of a relaxed OCP. The oracle solves the OCP itself
+        // (`docs/ocp.md`, "Measured against IPOPT").
+        ipopt
+            .set_option("bound_relax_factor", &nmpc_ocp::ipopt::OptionValue::Num(0.0))
+            .map_err(nmpc_ocp::Error::from)?;
         Ok(Self {
-            sqp: SqpSolver::new(ocp.clone(), settings)?,
-            ipopt: OcpSolver::build(ocp, settings)?,
+            sqp: SqpSolver::new(ocp, settings)?,
+            ipopt,
             t0: 0.0,
         })
     }
@@ -91,6 +116,7 @@ impl<O: Ocp + Clone> OcpSolver<O> for Twin<O> {
             .fold((0, 0.0), |m, (i, d)| if d > m.1 { (i, d) } else { m });
         let nlp = OcpSolver::ocp_mut(&mut self.sqp);
         let (f_ipopt, f_sqp) = (nlp.objective(&a), nlp.objective(&b));
+        let (viol_ipopt, viol_sqp) = (violation(nlp, &a), violation(nlp, &b));
         RECORDS.with_borrow_mut(|r| {
             r.push(Record {
                 t0: self.t0,
@@ -100,6 +126,8 @@ impl<O: Ocp + Clone> OcpSolver<O> for Twin<O> {
                 worst,
                 f_ipopt,
                 f_sqp,
+                viol_ipopt,
+                viol_sqp,
             })
         });
         ipopt
@@ -155,7 +183,9 @@ fn settings(formulation: Formulation) -> ControllerSettings {
 /// 50 of the 57 decomposed (differential) instances that missed the criterion on 2026-12-22 had
 /// the same objective (1e-6) at points up to 4e-4 apart, along the cost's flat directions: the
 /// stopping test, not the solvers, decided where they ended. At 1e-10, 6 such instances are
-/// left (`docs/ocp.md`, "Measured against IPOPT").
+/// left. At 1e-11 the SQP reaches IPOPT's point but cannot certify it within its 300 iterations
+/// (201 of 225 agree, against 216 at 1e-10), at 1e-12 neither does (`docs/ocp.md`, "Measured
+/// against IPOPT").
 const KKT_TOL: f64 = 1e-10;
 
 /// Solves every instance of the closed loops of `scenes` twice; returns the instances where IPOPT
@@ -202,7 +232,7 @@ fn cross_check<O: Ocp + Clone>(
                 agreed += 1;
             } else {
                 lines.push(format!(
-                    "  solve {}: IPOPT {:?} f {:.9e}, SQP {:?} f {:.9e} after {} it; primal difference {:.2e} (variable {}); lower: {}",
+                    "  solve {}: IPOPT {:?} f {:.9e}, SQP {:?} f {:.9e} after {} it; primal difference {:.2e} (variable {}); violation IPOPT {:.1e}, SQP {:.1e}; lower: {}",
                     r.t0,
                     r.ipopt.status,
                     r.f_ipopt,
@@ -211,6 +241,8 @@ fn cross_check<O: Ocp + Clone>(
                     r.sqp.iterations,
                     r.primal,
                     r.worst,
+                    r.viol_ipopt,
+                    r.viol_sqp,
                     if r.f_sqp < r.f_ipopt { "SQP" } else { "IPOPT" }
                 ));
             }
@@ -220,8 +252,8 @@ fn cross_check<O: Ocp + Clone>(
 }
 
 /// Issue 15's criterion on every scene: the same KKT point on at least 99% of the instances.
-/// Not met yet (`docs/ocp.md`, "Measured against IPOPT": at `KKT_TOL`, 211 of 225 for the
-/// decomposed OCP in the differential formulation, 209 in the direct one, 189 of 225 for the full
+/// Not met yet (`docs/ocp.md`, "Measured against IPOPT": at `KKT_TOL`, 216 of 225 for the
+/// decomposed OCP in the differential formulation, 218 in the direct one, 191 of 225 for the full
 /// (direct) one); run with `--ignored`.
 fn same_kkt_points<O: Ocp + Clone>(formulation: Formulation) {
     let (compared, agreed, same, lines) = cross_check::<O>(
@@ -257,7 +289,7 @@ fn same_objectives_without_obstacles<O: Ocp + Clone>() {
 }
 
 #[test]
-#[ignore = "issue 15: the SQP reaches IPOPT's KKT point on 94% of the instances (target 99%; docs/ocp.md)"]
+#[ignore = "issue 15: the SQP reaches IPOPT's KKT point on 96% of the instances (target 99%; docs/ocp.md)"]
 fn same_kkt_points_decomposed_differential() {
     same_kkt_points::<nmpc_ocp::Problem>(Formulation::Differential);
 }
