@@ -365,8 +365,9 @@ pub unsafe extern "C" fn nmpc_controller_set_goal(
 /// Replaces the obstacle set with `n` spheres (centres valid at time `t`, s). `spheres` may be
 /// NULL when `n == 0` (no obstacles). The set is unchanged on failure.
 ///
-/// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, negative radius, more spheres
-/// than `ocp.max_spheres`). Background mode: does not wait for the solver thread; the set takes
+/// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, negative radius, a centre
+/// coordinate, speed component or radius beyond ±1e3 (m, m/s), more spheres than
+/// `ocp.max_spheres`). Background mode: does not wait for the solver thread; the set takes
 /// effect with its next plan.
 ///
 /// # Safety
@@ -401,8 +402,9 @@ pub unsafe extern "C" fn nmpc_controller_set_obstacles(
 /// Sets the wrist height band `z_min <= p_z <= z_max` (m, {w}); pass `-INFINITY`/`INFINITY` for
 /// no bound.
 ///
-/// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, `z_min > z_max`, or a finite
-/// bound when the configuration has `ocp.height_band = false`).
+/// Returns NMPC_OK, NMPC_ERR_NULL, NMPC_ERR_INVALID_INPUT (NaN, `z_min > z_max`, a finite
+/// bound beyond ±1e3 m, or a finite bound when the configuration has `ocp.height_band =
+/// false`).
 ///
 /// # Safety
 /// `ctl` is NULL or a live handle used by no other thread.

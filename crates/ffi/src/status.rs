@@ -107,6 +107,7 @@ pub fn runtime_status(e: &Error) -> NmpcStatus {
         | Error::TimeBeforeLastStep { .. }
         | Error::TooManyObstacles { .. }
         | Error::InvalidObstacle { .. }
+        | Error::OutOfRange { .. }
         | Error::InvalidSettings { .. } => NMPC_ERR_INVALID_INPUT,
         Error::Config(_) => NMPC_ERR_CONFIG,
         Error::Solver(_) => NMPC_ERR_SOLVER,

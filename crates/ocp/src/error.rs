@@ -50,6 +50,17 @@ pub enum Error {
         /// The radius.
         radius: f64,
     },
+    /// A finite geometric input beyond [`MAX_GEOMETRY`](crate::MAX_GEOMETRY): a height band
+    /// edge, an obstacle's centre coordinate or radius (m), or its speed (m/s).
+    #[error("{what} {value} is beyond ±{limit}, outside any robot cell")]
+    OutOfRange {
+        /// What was given.
+        what: &'static str,
+        /// The value.
+        value: f64,
+        /// The largest magnitude accepted.
+        limit: f64,
+    },
     /// IPOPT refused the problem or an option.
     #[error(transparent)]
     Solver(#[from] crate::ipopt::SolverError),

@@ -48,7 +48,7 @@ pub use horizon::{HorizonOcp, OcpSolver};
 pub use ipopt::solver_options;
 pub use nmpc::{Budget, Controller, ControllerSettings, DynController, Nmpc, StepInfo, flags};
 pub use orientation::OrientationController;
-pub use problem::{Instance, Problem, Sphere};
+pub use problem::{Instance, MAX_GEOMETRY, Problem, Sphere};
 pub use reference::{Reference, SampledTrajectory};
 pub use settings::{Formulation, OcpSettings, SolverKind, SqpHessian, SqpMode, SqpSettings, Weights};
 pub use sqp::SqpSolver;

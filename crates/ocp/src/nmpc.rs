@@ -1116,6 +1116,16 @@ pub(crate) fn check_band(z_min: f64, z_max: f64, rows: bool) -> Result<()> {
     if z_min.is_nan() || z_max.is_nan() {
         return Err(Error::NotFinite { what: "height band" });
     }
+    if let Some(value) = [z_min, z_max]
+        .into_iter()
+        .find(|z| z.is_finite() && z.abs() > crate::MAX_GEOMETRY)
+    {
+        return Err(Error::OutOfRange {
+            what: "height band edge (m)",
+            value,
+            limit: crate::MAX_GEOMETRY,
+        });
+    }
     if z_min > z_max {
         return Err(Error::InvalidSettings {
             field: "height_band",

@@ -83,7 +83,19 @@ impl Sphere {
                 radius: self.radius,
             });
         }
-        Ok(())
+        let parts = [
+            ("obstacle centre coordinate (m)", self.center.amax()),
+            ("obstacle speed component (m/s)", self.velocity.amax()),
+            ("obstacle radius (m)", self.radius),
+        ];
+        match parts.into_iter().find(|(_, v)| *v > MAX_GEOMETRY) {
+            Some((what, value)) => Err(Error::OutOfRange {
+                what,
+                value,
+                limit: MAX_GEOMETRY,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// The centre predicted at time `t` from the constant velocity.
@@ -91,6 +103,13 @@ impl Sphere {
         self.center + self.velocity * (t - self.time)
     }
 }
+
+/// The largest magnitude of a finite geometric input, m (and m/s for an obstacle's speed): a
+/// height band edge, an obstacle's centre coordinate or radius. Far beyond any robot cell, it
+/// keeps the OCP's rows and bounds in a range IPOPT can take. A band from 3.5e154 m to 2.6e182 m
+/// (found by the C ABI's fuzzer) crashed IPOPT 3.11.9 in `TNLPAdapter::FinalizeSolution`. A band
+/// side that is not there is ±∞, not a large number.
+pub const MAX_GEOMETRY: f64 = 1e3;
 
 /// Index arithmetic of variables and constraint rows (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

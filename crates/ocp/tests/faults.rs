@@ -278,10 +278,51 @@ fn a_miss_mid_motion_resumes_to_the_goal_after_a_re_plan_from_rest<O: Ocp>() {
     check_limits(robot.limits(), h, &q0, &commands).unwrap();
 }
 
+/// Finite inputs far outside any robot cell. The C ABI's fuzzer (CI of `4e0a3b7`, 2026-12-22)
+/// found that a height band from 3.5e154 m to 2.6e182 m was accepted, and that the next solve
+/// crashed IPOPT 3.11.9 with a segmentation fault in `TNLPAdapter::FinalizeSolution`. A band
+/// edge, an obstacle's centre or radius beyond `MAX_GEOMETRY` (m), or its speed beyond it (m/s),
+/// is refused with nothing changed, and the controller goes on solving within the limits.
+fn absurd_finite_geometry_is_refused<O: Ocp>() {
+    let (mut c, q0) = paper_controller_of::<O>(ControllerSettings::default(), Z);
+    let big = 2.0 * nmpc_ocp::MAX_GEOMETRY;
+    for (lo, hi) in [
+        (3.506_353_917_229_808e154, 2.584_442_034_322_347_4e182),
+        (-0.3, big),
+        (-big, f64::INFINITY),
+    ] {
+        let e = c.set_height_band(lo, hi);
+        assert!(matches!(e, Err(Error::OutOfRange { .. })), "band [{lo}, {hi}]: {e:?}");
+    }
+    let sphere = |center: Vector3<f64>, velocity: Vector3<f64>, radius: f64| (center, velocity, radius);
+    for (center, velocity, radius) in [
+        sphere(Vector3::new(big, 0.0, 0.0), Vector3::zeros(), 0.1),
+        sphere(Vector3::new(0.5, 0.0, 0.0), Vector3::new(0.0, 0.0, -big), 0.1),
+        sphere(Vector3::new(0.5, 0.0, 0.0), Vector3::zeros(), big),
+        sphere(Vector3::new(1e200, 0.0, 0.0), Vector3::new(1e300, 0.0, 0.0), 1e150),
+    ] {
+        let e = c.set_obstacles(0.0, &[(center, velocity, radius)]);
+        assert!(
+            matches!(e, Err(Error::OutOfRange { .. })),
+            "sphere {center:?} {velocity:?} {radius}: {e:?}"
+        );
+    }
+    // Large but meaningful values are still taken.
+    c.set_height_band(-nmpc_ocp::MAX_GEOMETRY, nmpc_ocp::MAX_GEOMETRY)
+        .unwrap();
+    let robot = c.robot().clone();
+    let h = c.settings().cycle;
+    let cycles = run_ideal(&mut c, &q0, 0.6, |_, _, _| {});
+    let commands: Vec<Vector6<f64>> = cycles.iter().map(|k| k.q).collect();
+    check_limits(robot.limits(), h, &q0, &commands).unwrap();
+    assert!(cycles.iter().any(|k| k.info.solved), "no solve adopted");
+}
+
 for_both_ocps!(
     sphere_spawned_around_the_wrist_is_left_or_the_arm_stops,
     non_finite_measurement_at_rest_is_rejected,
     non_finite_measurement_mid_motion_is_rejected,
     impossible_deadline_stops_within_the_limits,
     a_miss_mid_motion_resumes_to_the_goal_after_a_re_plan_from_rest,
+    absurd_finite_geometry_is_refused,
 );
