@@ -184,8 +184,8 @@ fn settings(formulation: Formulation) -> ControllerSettings {
 /// the same objective (1e-6) at points up to 4e-4 apart, along the cost's flat directions: the
 /// stopping test, not the solvers, decided where they ended. At 1e-10, 6 such instances are
 /// left. At 1e-11 the SQP reaches IPOPT's point but cannot certify it within its 300 iterations
-/// (201 of 225 agree, against 216 at 1e-10), at 1e-12 neither does (`docs/ocp.md`, "Measured
-/// against IPOPT").
+/// (201 of 225 agree, against 216 at 1e-10); at 1e-12 IPOPT converges on 219 of 293 instances
+/// and 162 agree (`docs/ocp.md`, "Measured against IPOPT").
 const KKT_TOL: f64 = 1e-10;
 
 /// Solves every instance of the closed loops of `scenes` twice; returns the instances where IPOPT
