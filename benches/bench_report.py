@@ -360,7 +360,42 @@ def peer_summary(peer):
     lines.append(f"- Mismatches (check failures): {len(peer['failures'])}.")
     for note in peer.get("local", []):
         lines.append(f"- Other local optimum: {note}")
+    lines += peers_of_issue15(rows)
     return "\n".join(lines)
+
+
+PEER_NAMES = {"ipopt": "CasADi IPOPT", "fatrop": "Fatrop", "sqp_qrqp": "sqpmethod + qrqp", "sqp_piqp": "sqpmethod + PIQP"}
+
+
+def peers_of_issue15(rows):
+    """A small table of the peers of issue 15 (compare.py's `peer_summary` per run): success
+    rates and medians over our converged SQP's on the instances where both succeeded."""
+    rs = [r for r in rows if r.get("peer_summary")]
+    if not rs:
+        return []
+    names = [k for k in PEER_NAMES if any(k in r["peer_summary"]["peers"] for r in rs)]
+    out = [
+        "",
+        "Our converged SQP and the CasADi peers of issue 15 (success: converged and our IPOPT's optimum; "
+        "ratio: the peer's median over ours-SQP's where both succeeded; `target/peer/table.md` has the times):",
+        "",
+        "| case | formulation | k | ours SQP success | " + " | ".join(f"{PEER_NAMES[k]} success, / SQP" for k in names)
+        + " | fastest peer / SQP | the same, peers with ≥ 95% success (target ≥ 5×) |",
+        "|" + "---|" * (6 + len(names)),
+    ]
+    for r in rs:
+        ps = r["peer_summary"]
+        n = ps["n"]
+        cells = []
+        for k in names:
+            v = ps["peers"].get(k)
+            cells.append("–" if v is None else f"{v['success']}/{n}, "
+                         + ("–" if v["ratio"] is None or math.isnan(v["ratio"]) else f"{v['ratio']:.1f}×"))
+        fastest = ["–" if who is None else f"{ratio:.1f}× ({PEER_NAMES[who]}) {'met' if ratio >= 5 else 'not met'}"
+                   for ratio, who in (ps["fastest"], ps.get("fastest_robust", (math.nan, None)))]
+        out.append(f"| {r['case']} | {r['formulation']} | {r['k']} | {ps['sqp']['success']}/{n} | "
+                   + " | ".join(cells) + f" | {fastest[0]} | {fastest[1]} |")
+    return out
 
 
 def scaling_section(rows, img):

@@ -17,13 +17,25 @@
 //! and the starting primal-dual point handed to IPOPT, the solution, IPOPT's objective, and our
 //! objective and constraints evaluated at the start and at the solution through the public
 //! [`Nlp`] methods, so the peer can check its model before it checks its optimum.
+//!
+//! Our SQP backend (`solver = "sqp"`, `mode = "converged"`, [`SqpSolver`]) solves every
+//! decomposed instance too (issue 15): a second shadow solver of its own, whose problem is a copy
+//! of the IPOPT shadow's with the same instance, started from the same primal-dual point (its
+//! multipliers only when IPOPT's start is warm), timed the same way (the fastest of `PEER_REPEAT`
+//! runs that took the first run's number of iterations: its merit penalty is kept across solves,
+//! so a repeat can take another path). Its status, iterations, objective and primal-dual
+//! solution are in the instance's `sqp` member. The full OCP's instances get it only with
+//! `PEER_FULL_SQP=1`.
 
 use nalgebra::{Vector3, Vector6};
 use nmpc_benches::{Case, Setup, controller, motion_seconds, paper_controller};
 use nmpc_kinematics::{Robot, split};
 use nmpc_ocp::full::FullProblem;
 use nmpc_ocp::ipopt::{Nlp, OptionValue, Point, SolveStatus, Solver};
-use nmpc_ocp::{ControllerMode, Formulation, HorizonOcp, OcpSettings, Problem, Reference, Sphere};
+use nmpc_ocp::sqp::{SqpSolver, Staged};
+use nmpc_ocp::{
+    ControllerMode, Formulation, HorizonOcp, OcpSettings, OcpSolver, Problem, Reference, SolverKind, Sphere, SqpMode,
+};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -255,6 +267,7 @@ fn solve_and_export<P: Shadow>(
     warm: bool,
     spheres: &[Sphere],
     repeat: usize,
+    extra: &str,
 ) -> Export {
     let sizes = solver.sizes();
     let (n, m) = (sizes.variables, sizes.constraints);
@@ -293,7 +306,7 @@ fn solve_and_export<P: Shadow>(
          \"x_l\":{},\"x_u\":{},\"g_l\":{},\"g_u\":{},\
          \"x0\":{},\"z_l0\":{},\"z_u0\":{},\"lambda0\":{},\"f_x0\":{},\"g_x0\":{},\
          \"status\":{},\"ipopt_status\":{},\"iterations\":{},\"seconds\":{},\"seconds_first\":{},\"objective\":{},\
-         \"x\":{},\"z_l\":{},\"z_u\":{},\"lambda\":{},\"f_x\":{},\"g_x\":{},\"max_slack\":{}}}",
+         \"x\":{},\"z_l\":{},\"z_u\":{},\"lambda\":{},\"f_x\":{},\"g_x\":{},\"max_slack\":{}{extra}}}",
         problem.instance_json(spheres),
         arr(&x_l),
         arr(&x_u),
@@ -327,6 +340,61 @@ fn solve_and_export<P: Shadow>(
     }
 }
 
+/// The settings of the SQP shadow: the controller's OCP settings with the converged SQP.
+fn sqp_settings(ocp: &OcpSettings) -> OcpSettings {
+    let mut s = *ocp;
+    s.solver = SolverKind::Sqp;
+    s.sqp.mode = SqpMode::Converged;
+    s
+}
+
+/// Our SQP on the instance the IPOPT shadow is about to solve: `problem` (a copy of it, with its
+/// instance), from `start`, `repeat` times. Returns the instance's `sqp` JSON member (with the
+/// leading comma), the solve time and whether it converged.
+fn sqp_solve<P: Shadow + HorizonOcp + Staged + Clone>(
+    sqp: &mut SqpSolver<P>,
+    problem: &P,
+    start: &Point,
+    warm: bool,
+    repeat: usize,
+) -> (String, f64, bool) {
+    *OcpSolver::ocp_mut(sqp) = problem.clone();
+    OcpSolver::ocp_and_point_mut(sqp).1.copy_from(start);
+    let report = OcpSolver::solve(sqp, warm, None);
+    let sol = OcpSolver::point(sqp).clone();
+    let qp_iterations = sqp.qp_iterations();
+    // The fastest of the repeats that took the same number of iterations (the merit penalty is
+    // kept across solves, so a repeat can take another path; counted in `repeats_other_path`).
+    let (mut seconds, mut other_path) = (report.seconds, 0usize);
+    for _ in 1..repeat {
+        OcpSolver::ocp_and_point_mut(sqp).1.copy_from(start);
+        let again = OcpSolver::solve(sqp, warm, None);
+        if again.iterations == report.iterations {
+            seconds = seconds.min(again.seconds);
+        } else {
+            other_path += 1;
+        }
+    }
+    OcpSolver::ocp_and_point_mut(sqp).1.copy_from(&sol);
+    let converged = matches!(report.status, SolveStatus::Converged | SolveStatus::Acceptable);
+    let json = format!(
+        ",\"sqp\":{{\"status\":{},\"converged\":{converged},\"iterations\":{},\"qp_iterations\":{qp_iterations},\
+         \"seconds\":{},\"seconds_first\":{},\"repeats_other_path\":{other_path},\"objective\":{},\
+         \"x\":{},\"z_l\":{},\"z_u\":{},\"lambda\":{},\"max_slack\":{}}}",
+        string(&format!("{:?}", report.status)),
+        report.iterations,
+        num(seconds),
+        num(report.seconds),
+        num(report.objective),
+        arr(&sol.x),
+        arr(&sol.z_l),
+        arr(&sol.z_u),
+        arr(&sol.lambda),
+        num(problem.slack(&sol.x)),
+    );
+    (json, seconds, converged)
+}
+
 /// The spheres and band of a case, as `paper_controller` sets them.
 fn case_scene(case: Case, reference: &Reference, robot: &Robot) -> (Vec<Sphere>, (f64, f64)) {
     let spheres = if case == Case::NoObstacle {
@@ -353,6 +421,9 @@ struct Summary {
     shadow: Vec<f64>,
     shadow_iterations: Vec<u32>,
     failed: usize,
+    /// The SQP shadow's solve times (empty without it) and its solves that did not converge.
+    sqp: Vec<f64>,
+    sqp_failed: usize,
 }
 
 /// Runs one closed loop with its shadow problem and writes its JSON file.
@@ -365,6 +436,10 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
     let problem = match Problem::new(robot.clone(), ocp) {
         Ok(p) => p,
         Err(e) => panic!("problem: {e}"),
+    };
+    let mut sqp = match SqpSolver::new(problem.clone(), &sqp_settings(&ocp)) {
+        Ok(s) => Some(s),
+        Err(e) => panic!("SQP solver: {e}"),
     };
     let mut solver = match Solver::new(problem, &options) {
         Ok(s) => s,
@@ -385,6 +460,8 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
         shadow: Vec::new(),
         shadow_iterations: Vec::new(),
         failed: 0,
+        sqp: Vec::new(),
+        sqp_failed: 0,
     };
     for i in 0..(motion_seconds() / cycle).round() as usize {
         let t = i as f64 * cycle;
@@ -428,7 +505,17 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
                     false
                 }
             };
-            let e = solve_and_export(&mut solver, items.len(), warm, &spheres, repeat);
+            let extra = match sqp.as_mut() {
+                Some(sqp) => {
+                    let start = solver.point().clone();
+                    let (json, seconds, converged) = sqp_solve(sqp, solver.nlp(), &start, warm, repeat);
+                    summary.sqp.push(seconds);
+                    summary.sqp_failed += usize::from(!converged);
+                    json
+                }
+                None => String::new(),
+            };
+            let e = solve_and_export(&mut solver, items.len(), warm, &spheres, repeat, &extra);
             summary.shadow.push(e.seconds);
             summary.shadow_iterations.push(e.iterations);
             if e.converged {
@@ -539,6 +626,15 @@ fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Pat
         Ok(p) => p,
         Err(e) => panic!("problem: {e}"),
     };
+    // The SQP shadow of the full OCP only when asked for: a closed loop of it takes minutes.
+    let mut sqp = if std::env::var("PEER_FULL_SQP").is_ok_and(|v| v == "1") {
+        match SqpSolver::new(problem.clone(), &sqp_settings(&ocp)) {
+            Ok(s) => Some(s),
+            Err(e) => panic!("SQP solver: {e}"),
+        }
+    } else {
+        None
+    };
     let mut solver = match Solver::new(problem, &options) {
         Ok(s) => s,
         Err(e) => panic!("solver: {e}"),
@@ -555,6 +651,8 @@ fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Pat
         shadow: Vec::new(),
         shadow_iterations: Vec::new(),
         failed: 0,
+        sqp: Vec::new(),
+        sqp_failed: 0,
     };
     for i in 0..(motion_seconds() / cycle).round() as usize {
         let t = i as f64 * cycle;
@@ -594,7 +692,17 @@ fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Pat
                 }
             };
             *solver.point_mut() = point;
-            let e = solve_and_export(&mut solver, items.len(), warm, &spheres, repeat);
+            let extra = match sqp.as_mut() {
+                Some(sqp) => {
+                    let start = solver.point().clone();
+                    let (json, seconds, converged) = sqp_solve(sqp, solver.nlp(), &start, warm, repeat);
+                    summary.sqp.push(seconds);
+                    summary.sqp_failed += usize::from(!converged);
+                    json
+                }
+                None => String::new(),
+            };
+            let e = solve_and_export(&mut solver, items.len(), warm, &spheres, repeat, &extra);
             summary.shadow.push(e.seconds);
             summary.shadow_iterations.push(e.iterations);
             if e.converged {
@@ -660,9 +768,10 @@ fn main() {
     );
     println!(
         "| OCP | case | formulation | k | solves | controller mean ± σ [ms] | controller median / p99 / max [ms] | \
-         shadow mean ± σ [ms] | shadow median / p99 / max [ms] | shadow iterations median / max | failed |"
+         shadow mean ± σ [ms] | shadow median / p99 / max [ms] | shadow iterations median / max | failed | \
+         SQP shadow median / max [ms] | SQP failed |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for mode in [ControllerMode::Decomposed, ControllerMode::Full] {
         for case in Case::ALL {
             for formulation in [Formulation::Differential, Formulation::Direct] {
@@ -685,9 +794,15 @@ fn main() {
                     let (sm, ss, smed, s99, smax) = stats(&s.shadow);
                     let mut it = s.shadow_iterations.clone();
                     it.sort_unstable();
+                    let sqp = if s.sqp.is_empty() {
+                        "– | –".to_string()
+                    } else {
+                        let (_, _, qmed, _, qmax) = stats(&s.sqp);
+                        format!("{qmed:.2} / {qmax:.2} | {}", s.sqp_failed)
+                    };
                     println!(
                         "| {label} | {} | {formulation:?} | {k} | {} | {cm:.2} ± {cs:.2} | {cmed:.2} / {c99:.2} / {cmax:.2} | \
-                         {sm:.2} ± {ss:.2} | {smed:.2} / {s99:.2} / {smax:.2} | {} / {} | {} |",
+                         {sm:.2} ± {ss:.2} | {smed:.2} / {s99:.2} / {smax:.2} | {} / {} | {} | {sqp} |",
                         case.name(),
                         s.shadow.len(),
                         it.get(it.len() / 2).copied().unwrap_or(0),

@@ -157,12 +157,8 @@ class DecomposedOcp:
         pw = ca.vertcat(*wrist_point(robot, [qs[0], qs[1], qs[2]]))
         self.fk = ca.Function("fk", [qs], [pw])
         self.ju = ca.Function("ju", [qs, us], [ca.jtimes(pw, qs, us)])
-
-        def q_of(kappa):
-            return X[kappa][self.q_in_x:self.q_in_x + M]
-
-        def p_of(kappa):
-            return X[kappa][0:M] if self.differential else self.fk(q_of(kappa))
+        self.symbols = (X, U, Sl, B, up, ref, cen, rad2)
+        self.scale = cost_scale(s)
 
         def u_of(kappa):
             if kappa == -1:
@@ -171,51 +167,74 @@ class DecomposedOcp:
                 return up[M:2 * M]
             return U[kappa]
 
-        wts = s
+        # In this (the Rust) layout, stage kappa reads the inputs and the state before it
+        # directly; the stage-wise copy for Fatrop (`StagewiseOcp`) reads copies instead.
+        f, rows = self.expressions(X, U, Sl, B, up, ref, cen, rad2,
+                                   lambda kappa, lag: u_of(kappa - lag), lambda kappa: X[kappa - 1])
+        dyn = [r for st in rows for r in st["dyn"]]
+        acc = [r for st in rows for r in st["acc"]]
+        jerk = [r for st in rows for r in st["jerk"]]
+        sph = [r for st in rows for r in st["sph"]]
+        band = [r for st in rows for r in st["band"]]
+        gexpr = ca.vertcat(*dyn, *acc, *jerk, *sph, *band)
+        self.m = gexpr.shape[0]
+        self._build(w, par, f, gexpr, ipopt_options)
+
+    def expressions(self, X, U, Sl, B, up, ref, cen, rad2, u_before, x_before):
+        """The cost and the rows, stage by stage. `u_before(kappa, lag)` is u_{kappa-lag} as stage
+        kappa reads it (lag 1, 2; u_{-1}, u_{-2} are parameters), `x_before(kappa)` is
+        x_{kappa-1} as the sphere and band rows of stage kappa read it. Returns (f, rows) with
+        rows[kappa] = dict(dyn, acc, jerk, sph, band) of stage kappa (dyn: the interval kappa ->
+        kappa + 1; sph, band: the rows of stage kappa >= 1)."""
+        s, g, k, S = self.s, self.grid, self.k, self.S
+
+        def q_of(x):
+            return x[self.q_in_x:self.q_in_x + M]
+
+        def p_of(x):
+            return x[0:M] if self.differential else self.fk(q_of(x))
+
         f = 0
         for kappa in range(k):
-            u, du = u_of(kappa), u_of(kappa) - u_of(kappa - 1)
-            f += g.h[kappa] * wts["mu_u"] * ca.sumsqr(u) + wts["mu_qdd"] * g.acc_weight[kappa] * ca.sumsqr(du)
+            u, du = U[kappa], U[kappa] - u_before(kappa, 1)
+            f += g.h[kappa] * s["mu_u"] * ca.sumsqr(u) + s["mu_qdd"] * g.acc_weight[kappa] * ca.sumsqr(du)
         for kappa in range(1, k + 1):
-            e = p_of(kappa) - ref[3 * (kappa - 1):3 * kappa]
-            f += g.h[kappa - 1] * wts["mu_p"] * ca.sumsqr(e)
+            e = p_of(X[kappa]) - ref[3 * (kappa - 1):3 * kappa]
+            f += g.h[kappa - 1] * s["mu_p"] * ca.sumsqr(e)
             if S > 0:
                 f += s["sphere_penalty"] * g.h[kappa - 1] / s["dt"] * Sl[kappa - 1]
             if self.band:
                 f += s["band_penalty"] * g.h[kappa - 1] / s["dt"] * B[kappa - 1]
-        self.scale = cost_scale(s)
         f = self.scale * f
 
-        dyn, acc, jerk, sph, band = [], [], [], [], []
+        rows = [dict(dyn=[], acc=[], jerk=[], sph=[], band=[]) for _ in range(k + 1)]
         for kappa in range(k):
             hk = g.h[kappa]
-            u = u_of(kappa)
-            dq = q_of(kappa + 1) - q_of(kappa) - hk * u
+            u = U[kappa]
+            dq = q_of(X[kappa + 1]) - q_of(X[kappa]) - hk * u
             if self.differential:
-                q = q_of(kappa)
+                q = q_of(X[kappa])
                 flow = self.ju(q, u) + 4 * self.ju(q + 0.5 * hk * u, u) + self.ju(q + hk * u, u)
-                dyn += [p_of(kappa + 1) - p_of(kappa) - flow * (hk / 6.0), dq]
+                rows[kappa]["dyn"] += [p_of(X[kappa + 1]) - p_of(X[kappa]) - flow * (hk / 6.0), dq]
             else:
-                dyn += [dq]
-            u1, u2 = u_of(kappa - 1), u_of(kappa - 2)
-            acc += [(u - u1) * g.acc[kappa]]
+                rows[kappa]["dyn"] += [dq]
+            u1, u2 = u_before(kappa, 1), u_before(kappa, 2)
+            rows[kappa]["acc"] += [(u - u1) * g.acc[kappa]]
             j0, j1, j2 = g.jerk[kappa]
-            jerk += [u * j0 + u1 * j1 + u2 * j2]
+            rows[kappa]["jerk"] += [u * j0 + u1 * j1 + u2 * j2]
         for kappa in range(1, k + 1):
             beta = g.beta[kappa - 1]
-            p, before = p_of(kappa), p_of(kappa - 1)
+            p, before = p_of(X[kappa]), p_of(x_before(kappa))
             for j in range(S):
                 c_now = cen[3 * (kappa * S + j):3 * (kappa * S + j) + 3]
                 c_before = cen[3 * ((kappa - 1) * S + j):3 * ((kappa - 1) * S + j) + 3]
                 h_now = ca.sumsqr(p - c_now) - rad2[j]
                 h_before = ca.sumsqr(before - c_before) - rad2[j]
-                sph += [h_now - beta * h_before + Sl[kappa - 1]]
+                rows[kappa]["sph"] += [h_now - beta * h_before + Sl[kappa - 1]]
             if self.band:
                 z = p[2] - beta * before[2]
-                band += [z + B[kappa - 1], z - B[kappa - 1]]
-        gexpr = ca.vertcat(*dyn, *acc, *jerk, *sph, *band)
-        self.m = gexpr.shape[0]
-        self._build(w, par, f, gexpr, ipopt_options)
+                rows[kappa]["band"] += [z + B[kappa - 1], z - B[kappa - 1]]
+        return f, rows
 
     def _build(self, w, par, f, gexpr, ipopt_options):
         """The NLP, its evaluation function and one nlpsol per warm/cold (shared with ocp_full)."""
@@ -343,12 +362,24 @@ class DecomposedOcp:
         pmin, pmax = rb["position_min"], rb["position_max"]
         vel, accl, jrk = rb["velocity"], rb["acceleration"], rb["jerk"]
         first = inst["first_input"]
-        # Elbow branch, a margin inside it, giving way to the braking distance of joint 3.
+        # Elbow branch, a margin inside it, giving way to the braking distance of joint 3 from
+        # its speed and acceleration at stage 0 (problem.rs `stage_zero_rates`, `elbow_interval`,
+        # `braking_distance`: an acceleration along the motion is first brought to zero at the
+        # jerk limit).
         lo, hi = inst["elbow_interval"]
-        v = (first if first is not None else inst["u_prev"][0])[2]
-        a, j = accl[2], jrk[2]
-        braking = 1.25 * (v * v / (2.0 * a) + abs(v) * a / (2.0 * j))
-        reach = (q0[2] - braking, q0[2]) if v < 0.0 else (q0[2], q0[2] + braking)
+        up0, up1 = inst["u_prev"][0][2], inst["u_prev"][1][2]
+        if first is not None:
+            v, acc0 = first[2], (first[2] - up0) / s["dt"]
+        else:
+            v, acc0 = up0, (up0 - up1) / s["dt"]
+        a_max, j_max = accl[2], jrk[2]
+        down = v < 0.0 or (v == 0.0 and acc0 < 0.0)
+        sign = -1.0 if down else 1.0
+        vv, aa = sign * v, max(sign * acc0, 0.0)
+        t = aa / j_max
+        v_peak = vv + aa * aa / (2.0 * j_max)
+        braking = 1.25 * (vv * t + aa * t * t / 2.0 + v_peak * v_peak / (2.0 * a_max) + v_peak * a_max / (2.0 * j_max))
+        reach = (q0[2] - braking, q0[2]) if down else (q0[2], q0[2] + braking)
         elbow = (min(lo + s["elbow_margin"], reach[0]), max(hi - s["elbow_margin"], reach[1]))
         for kappa in range(k + 1):
             for i in range(M):
@@ -418,3 +449,246 @@ class DecomposedOcp:
             st,
             wall,
         )
+
+
+# ----------------------------------------------------------------------------------------------
+# The same OCP stage by stage, for Fatrop (issue 15)
+# ----------------------------------------------------------------------------------------------
+
+class StagewiseOcp:
+    """The decomposed OCP of `ocp` rewritten stage-wise for Fatrop, which needs every row and cost
+    term to belong to one stage and the stages to be linked by ``x_{k+1} - F(x_k, u_k) = 0`` only.
+
+    Three things of (10) reach across stages: the acceleration and jerk rows (and the
+    acceleration cost) read ``u_{kappa-1}``, ``u_{kappa-2}``, and the sphere and band rows read
+    ``x_{kappa-1}``. The state of stage ``kappa >= 1`` therefore carries copies of them,
+    ``[x_kappa, a_kappa = u_{kappa-1}, b_kappa = u_{kappa-2}, c_kappa = x_{kappa-1}]`` (stage 0 is
+    ``x_0`` alone; ``b_1 = u_{-1}`` is a parameter), linked by the gap rows
+    ``a_{kappa+1} - u_kappa``, ``b_{kappa+1} - a_kappa``, ``c_{kappa+1} - x_kappa``. The controls of
+    stage ``kappa`` are ``[u_kappa (kappa < k), s_kappa, b_kappa (band) (kappa >= 1)]``. The
+    expressions are those of `DecomposedOcp.expressions` (one code path), with the copies read
+    where the Rust layout reads the other stages. Variables ``[x~_0, u~_0, ..., x~_k, u~_k]``, rows
+    ``[gap_0, path_0, ..., gap_{k-1}, path_{k-1}, path_k]`` (the order CasADi's Fatrop interface
+    reads with `structure_detection` 'manual'). A solution maps back to the Rust layout by
+    `to_ours` (the copies equal their originals at any feasible point)."""
+
+    def __init__(self, ocp: DecomposedOcp):
+        self.base = ocp
+        X, U, Sl, B, up, ref, cen, rad2 = ocp.symbols
+        k, nx = ocp.k, ocp.nx
+        A = [None] + [ca.SX.sym(f"a{kappa}", M) for kappa in range(1, k + 1)]
+        Bu = [None] + [ca.SX.sym(f"bu{kappa}", M) for kappa in range(1, k + 1)]
+        C = [None] + [ca.SX.sym(f"c{kappa}", nx) for kappa in range(1, k + 1)]
+
+        def u_before(kappa, lag):
+            if kappa - lag == -1:
+                return up[0:M]
+            if kappa - lag == -2:
+                return up[M:2 * M]
+            return A[kappa] if lag == 1 else Bu[kappa]
+
+        f, rows = ocp.expressions(X, U, Sl, B, up, ref, cen, rad2, u_before, lambda kappa: C[kappa])
+        # Variables, and where each comes from in the Rust layout (-1: the parameter u_{-1}).
+        blocks, source, nxs, nus, ngs = [], [], [], [], []
+
+        def ours(kappa_x=None, kappa_u=None):
+            if kappa_x is not None:
+                return list(range(ocp.ix_x(kappa_x), ocp.ix_x(kappa_x) + nx))
+            return list(range(ocp.ix_u(kappa_u), ocp.ix_u(kappa_u) + M))
+
+        for kappa in range(k + 1):
+            st = [X[kappa]]
+            src = ours(kappa_x=kappa)
+            if kappa >= 1:
+                st += [A[kappa], Bu[kappa], C[kappa]]
+                src += ours(kappa_u=kappa - 1)
+                src += ours(kappa_u=kappa - 2) if kappa >= 2 else [-1] * M
+                src += ours(kappa_x=kappa - 1)
+            ctl, csrc = [], []
+            if kappa < k:
+                ctl.append(U[kappa])
+                csrc += ours(kappa_u=kappa)
+            if kappa >= 1 and ocp.S > 0:
+                ctl.append(Sl[kappa - 1])
+                csrc.append(ocp.ix_slack(kappa))
+            if kappa >= 1 and ocp.band:
+                ctl.append(B[kappa - 1])
+                csrc.append(ocp.ix_band_slack(kappa))
+            nxs.append(len(src))
+            nus.append(len(csrc))
+            blocks += st + ctl
+            source += src + csrc
+        z = ca.vertcat(*blocks)
+        # Rows: per stage the gap to the next (in the next state's order), then its path rows.
+        g, row_source = [], []
+        # Where each of our rows is in the Rust order: dyn, acc, jerk, sph, band (scalar rows).
+        def size(exprs):
+            return ca.vertcat(*exprs).shape[0] if exprs else 0
+
+        keys = ("dyn", "acc", "jerk", "sph", "band")
+        sizes = {key: [size(r[key]) for r in rows] for key in keys}
+        offs, start = {}, 0
+        for key in keys:
+            offs[key] = start
+            start += sum(sizes[key])
+
+        def our_rows(key, kappa):
+            first = offs[key] + sum(sizes[key][:kappa])
+            return list(range(first, first + sizes[key][kappa]))
+
+        for kappa in range(k + 1):
+            if kappa < k:
+                b_next = up[0:M] if kappa == 0 else A[kappa]
+                gap = rows[kappa]["dyn"] + [A[kappa + 1] - U[kappa], Bu[kappa + 1] - b_next, C[kappa + 1] - X[kappa]]
+                g += gap
+                row_source += our_rows("dyn", kappa) + [-1] * (2 * M + nx)
+            path = []
+            src = []
+            for key in ("acc", "jerk", "sph", "band"):
+                path += rows[kappa][key]
+                src += our_rows(key, kappa)
+            ngs.append(size(path))
+            g += path
+            row_source += src
+        gexpr = ca.vertcat(*g)
+        assert z.shape[0] == len(source) and gexpr.shape[0] == len(row_source)
+        self.n, self.m = z.shape[0], gexpr.shape[0]
+        self.source = np.array(source)
+        self.row_source = np.array(row_source)
+        self.N, self.nxs, self.nus, self.ngs = k, nxs, nus, ngs
+        self.nlp = {"x": z, "p": ca.vertcat(up, ref, cen, rad2), "f": f, "g": gexpr}
+        # Where each of our variables is in z (its first occurrence, the original).
+        self.of_ours = np.full(ocp.n, -1)
+        seen = set()
+        pos = 0
+        for kappa in range(k + 1):
+            n_stage = nxs[kappa] + nus[kappa]
+            for i in range(n_stage):
+                j = source[pos + i]
+                is_copy = kappa >= 1 and nx <= i < nxs[kappa]
+                if j >= 0 and not is_copy and j not in seen:
+                    self.of_ours[j] = pos + i
+                    seen.add(j)
+            pos += n_stage
+        assert (self.of_ours >= 0).all(), "every variable of ours has its place in the stage-wise vector"
+
+    def from_ours(self, x, p):
+        """Our vector (Rust layout) lifted into the stage-wise one (the copies take their originals'
+        values, u_{-1} from the parameters)."""
+        src = self.source
+        z = np.where(src >= 0, np.asarray(x, float)[np.maximum(src, 0)], 0.0)
+        z[src == -1] = np.repeat(np.asarray(p[0:M], float)[None, :], (src == -1).sum() // M, 0).reshape(-1)
+        return z
+
+    def to_ours(self, z):
+        return np.asarray(z, float)[self.of_ours]
+
+    def bounds(self, bounds):
+        """Our bounds on the stage-wise vector: the originals keep theirs, the copies are free;
+        the gap rows are equalities, the path rows keep ours."""
+        lbx, ubx, lbg, ubg = bounds
+        zl, zu = np.full(self.n, -np.inf), np.full(self.n, np.inf)
+        zl[self.of_ours], zu[self.of_ours] = lbx, ubx
+        gl, gu = np.zeros(self.m), np.zeros(self.m)
+        mask = self.row_source >= 0
+        gl[mask], gu[mask] = np.asarray(lbg)[self.row_source[mask]], np.asarray(ubg)[self.row_source[mask]]
+        return zl, zu, gl, gu
+
+    def duals_from_ours(self, lam_x, lam_g):
+        """Our multipliers on the stage-wise problem (the copies' rows and bounds get 0)."""
+        lx = np.zeros(self.n)
+        lx[self.of_ours] = lam_x
+        lg = np.zeros(self.m)
+        mask = self.row_source >= 0
+        lg[mask] = np.asarray(lam_g)[self.row_source[mask]]
+        return lx, lg
+
+
+# ----------------------------------------------------------------------------------------------
+# The other CasADi peers of issue 15: Fatrop and sqpmethod (qrqp, PIQP)
+# ----------------------------------------------------------------------------------------------
+
+PEERS = ("ipopt", "fatrop", "sqp_qrqp", "sqp_piqp")
+
+
+class ExtraPeer:
+    """One more CasADi solver of the decomposed OCP: ``fatrop`` (on `StagewiseOcp`), ``sqp_qrqp``
+    or ``sqp_piqp`` (CasADi's ``sqpmethod`` with the QP solver qrqp or PIQP, on the NLP itself).
+    Options, as close to our IPOPT's (tol 1e-8, max_iter, exact Hessian) as each solver allows:
+
+    - fatrop (1.1.8 in CasADi 3.8.2): ``tol`` = our tol, ``max_iter`` = ours, exact Hessian (the
+      interface's default), structure given manually (`StagewiseOcp`). It takes a primal start
+      only: its C interface has no dual warm start (no ``warm_start_init_point``); ``mu_init`` is
+      left at its default (1e-6 with pushes of 1e-9, as our warm solves, took more iterations and
+      failed more on the obstacle + band instances tried).
+    - sqpmethod: ``hessian_approximation`` exact, no convexification, ``tol_pr`` = ``tol_du`` =
+      our tol (absolute; IPOPT's tol scales the dual error by s_d >= 1, so this is at least as
+      strict), ``max_iter`` = ours, ``min_step_size`` its default 1e-10 (at 1e-16 the PIQP variant
+      ran into the iteration limit more often on the instances tried), started from our primal
+      and, when our start is warm, our multipliers (``lam_x0 = z_u - z_l``, ``lam_g0 = lambda``).
+      qrqp: ``min_lam`` 1e-5, since an interior point's multipliers are never zero and qrqp takes
+      every nonzero one as an active constraint (with 0 its QPs started singular and ended at
+      their 1000-iteration limit); PIQP: its defaults (eps_abs 1e-8, eps_rel 1e-9).
+    """
+
+    def __init__(self, ocp: DecomposedOcp, name: str):
+        self.ocp, self.name = ocp, name
+        s = ocp.s
+        common = {"print_time": False, "record_time": True, "error_on_fail": False, "calc_lam_p": False}
+        if name == "fatrop":
+            self.sw = sw = StagewiseOcp(ocp)
+            opts = dict(common, structure_detection="manual", N=sw.N, nx=sw.nxs, nu=sw.nus, ng=sw.ngs,
+                        fatrop={"tol": s["tol"], "max_iter": s["max_iter"], "print_level": 0})
+            # The interface saves its Hessian function into the working directory when it is built.
+            import os
+            import tempfile
+
+            here = os.getcwd()
+            with tempfile.TemporaryDirectory() as tmp:
+                os.chdir(tmp)
+                try:
+                    self.solver = ca.nlpsol("peer_fatrop", "fatrop", sw.nlp, opts)
+                finally:
+                    os.chdir(here)
+        elif name in ("sqp_qrqp", "sqp_piqp"):
+            self.sw = None
+            qp = name[4:]
+            if qp == "qrqp":
+                qp_opts = {"print_iter": False, "print_header": False, "print_info": False,
+                           "error_on_fail": False, "min_lam": 1e-5}
+            else:
+                qp_opts = {"error_on_fail": False}
+            opts = dict(common, qpsol=qp, qpsol_options=qp_opts, hessian_approximation="exact",
+                        max_iter=s["max_iter"], tol_pr=s["tol"], tol_du=s["tol"],
+                        print_header=False, print_iteration=False, print_status=False)
+            self.solver = ca.nlpsol("peer_" + name, "sqpmethod", ocp.nlp, opts)
+        else:
+            raise ValueError(f"unknown peer {name!r} (known: {', '.join(PEERS)})")
+
+    def solve(self, p, bounds, x0, lam_x0, lam_g0, warm):
+        """(x, lam_x, lam_g in our layout, converged, status, iterations, t_wall_total s)."""
+        if self.sw is not None:
+            sw = self.sw
+            args = dict(x0=sw.from_ours(x0, p), p=p)
+            args["lbx"], args["ubx"], args["lbg"], args["ubg"] = sw.bounds(bounds)
+        else:
+            lbx, ubx, lbg, ubg = bounds
+            args = dict(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            if warm:
+                args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
+        r = self.solver(**args)
+        st = self.solver.stats()
+        z = np.array(r["x"]).reshape(-1)
+        lx, lg = np.array(r["lam_x"]).reshape(-1), np.array(r["lam_g"]).reshape(-1)
+        if self.sw is not None:
+            x = self.sw.to_ours(z)
+            lam_x = lx[self.sw.of_ours]
+            lam_g = np.zeros(self.ocp.m)
+            mask = self.sw.row_source >= 0
+            lam_g[self.sw.row_source[mask]] = lg[mask]
+            status = f"return flag {st.get('return_status')}"
+        else:
+            x, lam_x, lam_g = z, lx, lg
+            status = st["return_status"]
+        converged = bool(st["success"]) if self.sw is not None else status == "Solve_Succeeded"
+        return x, lam_x, lam_g, converged, status, int(st["iter_count"]), float(st["t_wall_total"])
