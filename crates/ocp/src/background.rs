@@ -700,10 +700,7 @@ fn predict_through(
         let (q, v, a) = base.joints_at(t)?;
         ahead.step_with_acceleration(&q, &v, &a);
     }
-    let joints = match base.wrist {
-        crate::Wrist::Orientation => 3,
-        crate::Wrist::Planned => 6,
-    };
+    let joints = base.wrist.planned_joints();
     let (q, v, a) = (ahead.position(), ahead.velocity(), ahead.acceleration());
     for i in 0..joints {
         start.q[i] = q[i];

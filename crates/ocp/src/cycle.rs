@@ -186,6 +186,16 @@ pub enum Wrist {
     Planned,
 }
 
+impl Wrist {
+    /// The joints the OCP plans: the first three, or all six.
+    pub(crate) fn planned_joints(self) -> usize {
+        match self {
+            Wrist::Orientation => 3,
+            Wrist::Planned => 6,
+        }
+    }
+}
+
 /// An OCP solution with its provenance and the report of the latest solve, in fixed capacity:
 /// [`copy_from`](Self::copy_from) never allocates.
 #[derive(Debug, Clone)]
@@ -312,10 +322,7 @@ impl Plan {
         if now.plan == self.id
             && let Some((q_now, _, _)) = self.joints_at(now.t)
         {
-            let joints = match self.wrist {
-                Wrist::Orientation => 3,
-                Wrist::Planned => 6,
-            };
+            let joints = self.wrist.planned_joints();
             let offset = now.q - q_now;
             if (0..joints).any(|i| offset[i].abs() > LIMITED_REPORT) {
                 for i in 0..joints {
@@ -374,6 +381,8 @@ pub struct CycleController {
     covered: bool,
     /// Time of the envelope's state.
     t_command: f64,
+    /// Commands in a row whose planned joints the envelope passed unchanged.
+    exact_run: u32,
     last_time: f64,
     last_report: Option<SolveReport>,
     report_seq: u64,
@@ -403,6 +412,7 @@ impl CycleController {
             exhausted: false,
             covered: false,
             t_command: 0.0,
+            exact_run: 0,
             last_time: f64::NEG_INFINITY,
             last_report: None,
             report_seq: 0,
@@ -462,6 +472,36 @@ impl CycleController {
         }
     }
 
+    /// The state a solve from the last command starts from: [`state`](Self::state), except
+    /// where the last three commands of the planned joints were the followed plan's own
+    /// samples, passed by the envelope unchanged: there the stream is that plan's spline, and its
+    /// velocity and acceleration at the command's time are the plan's.
+    ///
+    /// Why: the envelope's velocity and acceleration are backward differences over the cycle,
+    /// which lag a smooth motion by about half a cycle and one cycle. Every solve fixes its first
+    /// input to continue the state it starts from
+    /// ([`Problem::fix_first_input`](crate::Problem::fix_first_input)), so a solve from the
+    /// differences threw away what the acceleration gained in the last cycle. With a solve every
+    /// cycle or two that kept the arm near its start (measured: 4.2 with a 4 ms control horizon
+    /// and `dt` 4 ms was 1.01 m off its path at worst, with every backend; `docs/ocp.md`,
+    /// "Re-solving every robot cycle"). Where the envelope changed a command, the stream is not
+    /// the plan's, and the differences are kept.
+    pub fn splice_state(&self) -> CommandState {
+        let mut s = self.state();
+        if self.exact_run >= 3
+            && s.covered
+            && s.plan != 0
+            && s.plan == self.plan.id
+            && let Some((_, v, a)) = self.plan.joints_at(s.t)
+        {
+            for i in 0..self.wrist.planned_joints() {
+                s.v[i] = v[i];
+                s.a[i] = a[i];
+            }
+        }
+        s
+    }
+
     fn following(&self) -> u64 {
         if self.exhausted { 0 } else { self.plan.id }
     }
@@ -474,6 +514,7 @@ impl CycleController {
     pub fn reset(&mut self, t: f64, q: &Vector6<f64>) -> Result<()> {
         check_rest_state(&self.robot, t, q)?;
         self.envelope.reset(q);
+        self.exact_run = 0;
         self.wrist_state = WristState::at_rest(&split(q).1);
         if let Some(staged) = self.staged.take()
             && !self.staged_spent
@@ -664,6 +705,8 @@ impl CycleController {
                     Wrist::Planned => (q, u, acc),
                 };
                 let step = self.envelope.step_with_acceleration(&target, &u, &acc);
+                let exact = (0..self.wrist.planned_joints()).all(|i| step.q[i] == target[i]);
+                self.exact_run = if exact { self.exact_run.saturating_add(1) } else { 0 };
                 // Splicing a new solution onto the running command costs the envelope a few
                 // 1e-5 rad; only a real intervention is reported.
                 if (step.q - target).amax() > LIMITED_REPORT {
@@ -675,6 +718,7 @@ impl CycleController {
                 flags |= flags::STOPPING;
                 self.exhausted = self.plan.id != 0;
                 let step = self.envelope.stop();
+                self.exact_run = 0;
                 // Eq. (13) resumes from where the wrist is brought to rest.
                 self.wrist_state = WristState::at_rest(&split(&step.q).1);
                 step

@@ -462,6 +462,12 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
         self.cycle.state()
     }
 
+    /// The state a synchronous solve from the last command starts from
+    /// ([`CycleController::splice_state`]): for a shadow solve that mirrors the controller's.
+    pub fn splice_state(&self) -> CommandState {
+        self.cycle.splice_state()
+    }
+
     /// The OCP's solver (for diagnostics and benchmarks: its problem holds the last instance).
     pub fn solver(&self) -> &S {
         &self.core.solver
@@ -622,7 +628,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
         if due {
             let state = CommandState {
                 t,
-                ..self.cycle.state()
+                ..self.cycle.splice_state()
             };
             let (adopted, _) = self
                 .core
@@ -667,7 +673,7 @@ impl<O: HorizonOcp, S: OcpSolver<O>> Nmpc<O, S> {
         }
         let out = self.cycle.step(t_call, q_measured, Some(&self.plan))?;
         if f.ready.is_none() && (self.plan.id == 0 || t >= self.next_solve - 1e-12) {
-            let state = self.cycle.state();
+            let state = self.cycle.splice_state();
             let (adopted, _) = self
                 .core
                 .solve(self.cycle.setup(), &state, &mut f.plan, Budget::Deadline);

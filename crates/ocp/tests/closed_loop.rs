@@ -9,7 +9,16 @@ mod common;
 use common::*;
 use nalgebra::Vector6;
 use nmpc_kinematics::Robot;
-use nmpc_ocp::{Formulation, FullProblem, Nmpc, Problem, flags};
+use nmpc_ocp::{Formulation, FullProblem, Nmpc, Problem, SolverKind, SqpMode, flags};
+
+/// The largest tool position error while the paper's motion runs (0.5–2 s), m.
+fn error_during_motion(cycles: &[Cycle]) -> f64 {
+    cycles
+        .iter()
+        .filter(|c| (0.5..=2.0).contains(&c.t))
+        .map(|c| c.info.position_error)
+        .fold(0.0, f64::max)
+}
 
 fn run<O: Ocp>(formulation: Formulation) {
     let mut settings = deterministic();
@@ -19,11 +28,7 @@ fn run<O: Ocp>(formulation: Formulation) {
     let h = c.settings().cycle;
     let cycles = run_ideal(&mut c, &q0, 2.5, |_, _, _| {});
     let label = format!("{} ({formulation:?})", O::NAME);
-    let during = cycles
-        .iter()
-        .filter(|c| (0.5..=2.0).contains(&c.t))
-        .map(|c| c.info.position_error)
-        .fold(0.0, f64::max);
+    let during = error_during_motion(&cycles);
     let last = cycles[cycles.len() - 1].info;
     println!("{label}: {}", solve_stats(&cycles));
     println!(
@@ -67,6 +72,40 @@ fn paper_motion_is_tracked_by_the_decomposed_controller() {
 #[test]
 fn paper_motion_is_tracked_by_the_decomposed_controller_direct_formulation() {
     run::<Problem>(Formulation::Direct);
+}
+
+/// A solve every robot cycle (control horizon = cycle = `dt` = 4 ms, 25 fine intervals), with the
+/// SQP's real-time iteration. Each solve fixes its first input to continue the command; before
+/// `CycleController::splice_state` it continued the command stream's backward differences, which
+/// lag the motion by a cycle in the acceleration, so every solve gave back what the last cycle
+/// gained: the arm stayed within 2 mrad of its start and 1.01 m off the path (measured,
+/// `docs/ocp.md`, "Re-solving every robot cycle").
+#[test]
+fn paper_motion_is_tracked_when_every_cycle_solves() {
+    let mut settings = deterministic();
+    settings.control_horizon = settings.cycle;
+    settings.ocp.dt = settings.cycle;
+    settings.ocp.intervals = 25;
+    settings.ocp.solver = SolverKind::Sqp;
+    settings.ocp.sqp.mode = SqpMode::Rti;
+    let (mut c, q0) = paper_controller_of::<Problem>(settings, -0.405);
+    let robot = c.robot().clone();
+    let h = c.settings().cycle;
+    let cycles = run_ideal(&mut c, &q0, 2.5, |_, _, _| {});
+    let solves = cycles.iter().filter(|c| c.info.solved).count();
+    let during = error_during_motion(&cycles);
+    let last = cycles[cycles.len() - 1].info;
+    println!(
+        "every cycle: {solves} solves in {} cycles, max error during {:.3} mm, final {:.4} mm",
+        cycles.len(),
+        during * 1e3,
+        last.position_error * 1e3
+    );
+    assert!(solves + 1 >= cycles.len(), "{solves} solves in {} cycles", cycles.len());
+    let commands: Vec<_> = cycles.iter().map(|c| c.q).collect();
+    check_limits(robot.limits(), h, &q0, &commands).unwrap();
+    assert!(during <= 5e-3, "tracking error {during} m");
+    assert!(last.position_error <= 1e-4, "final error {} m", last.position_error);
 }
 
 #[test]

@@ -526,8 +526,11 @@ impl<O: Ocp> OcpSolver<O> for SplitTwin<O> {
 ///   derivative: its prepared QP is the unprepared one at the actual start, and so is its step,
 ///   to 1e-9, however far the actual start is from the predicted one.
 /// * The full OCP's rows are not all linear in its start: its step differs from the unprepared
-///   one by the stale linearisation, at most `1e-3` times the start's change (measured: 4e-4; a
-///   prepared Hessian with `1e-6 I` added gives 1e-2).
+///   one by the stale linearisation, at most `1e-3` times the start's change plus `1e-9` of
+///   rounding (measured: 4e-4; a prepared Hessian with `1e-6 I` added gives 1e-2). Since the
+///   synchronous solves start from the plan's own velocity and acceleration
+///   (`CycleController::splice_state`), a start can be where the preparation predicted it to
+///   1e-12, and then the steps agree to rounding (measured: 3.2e-11).
 fn rti_preparation_is_the_unprepared_iteration<O: Ocp>() {
     for scene in [Scene::Sphere, Scene::SphereAndBand] {
         let mut s = deterministic();
@@ -540,10 +543,18 @@ fn rti_preparation_is_the_unprepared_iteration<O: Ocp>() {
         let moved = records.iter().filter(|r| r.moved > 0.0).count();
         let largest_move = records.iter().map(|r| r.moved).fold(0.0, f64::max);
         let worst = records.iter().map(|r| r.primal).fold(0.0, f64::max);
+        // Relative to the start's change where it changed by more than rounding: a start that
+        // moved by 1e-12 leaves a step difference of rounding (3e-11) that is no stale
+        // linearisation.
         let ratio = records
             .iter()
-            .map(|r| r.primal / r.moved.max(1e-12))
+            .filter(|r| r.moved > 1e-9)
+            .map(|r| r.primal / r.moved)
             .fold(0.0, f64::max);
+        let excess = records
+            .iter()
+            .map(|r| r.primal - 1e-3 * r.moved)
+            .fold(f64::NEG_INFINITY, f64::max);
         println!(
             "{} {scene:?}: {solves} solves, {} prepared, {moved} of them from another start than predicted (largest change {largest_move:.1e}); largest difference to the unprepared step {worst:.1e}, relative to the start's change {ratio:.1e}",
             O::NAME,
@@ -562,8 +573,9 @@ fn rti_preparation_is_the_unprepared_iteration<O: Ocp>() {
             );
         } else {
             assert!(
-                ratio <= 1e-3,
-                "the prepared step differs by {ratio} times the start's change"
+                excess <= 1e-9,
+                "the prepared step differs by more than 1e-3 times the start's change + 1e-9 \
+                 (by {excess:.1e} more; {ratio:.1e} times a change above 1e-9)"
             );
         }
     }
