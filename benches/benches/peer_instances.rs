@@ -450,9 +450,6 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
     let dt = ocp.dt;
     let k_all = solver.nlp().intervals();
     let mut reference = vec![Vector3::zeros(); k_all];
-    // The command stream's last two velocities give the envelope's velocity and acceleration
-    // (backward differences at the cycle, `LimitEnvelope::velocity`/`acceleration`).
-    let mut history: [Vector6<f64>; 3] = [c.command(); 3];
     let mut previous: Option<(f64, Point)> = None;
     let mut items = Vec::new();
     let mut summary = Summary {
@@ -466,6 +463,8 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
     for i in 0..(motion_seconds() / cycle).round() as usize {
         let t = i as f64 * cycle;
         let command = c.command();
+        // The state the controller's solve in this step starts from (`Nmpc::splice_state`).
+        let start = c.splice_state();
         let (cmd, info) = match c.step(t, &q) {
             Ok(r) => r,
             Err(e) => panic!("step: {e}"),
@@ -474,9 +473,7 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
             summary.controller.push(info.solve_seconds);
             // The shadow instance, as `Controller::solve` builds it from the command state.
             let (q0, _) = split(&command);
-            let v = split(&((history[0] - history[1]) / cycle)).0;
-            let v_before = split(&((history[1] - history[2]) / cycle)).0;
-            let a = (v - v_before) / cycle;
+            let (v, a) = (split(&start.v).0, split(&start.a).0);
             let u1 = v - a * (0.5 * dt);
             let u_prev = [u1, u1 - a * dt];
             let tau = solver.nlp().stage_times().to_vec();
@@ -526,7 +523,6 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
             }
             items.push(e.json);
         }
-        history = [cmd, history[0], history[1]];
         q = cmd;
     }
     let problem = solver.nlp();
@@ -643,7 +639,6 @@ fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Pat
     let (cycle, dt) = (settings.cycle, ocp.dt);
     let k_all = solver.nlp().intervals();
     let mut reference = vec![(Vector3::zeros(), nalgebra::UnitQuaternion::identity()); k_all];
-    let mut history: [Vector6<f64>; 3] = [c.command(); 3];
     let mut previous: Option<(f64, Point)> = None;
     let mut items = Vec::new();
     let mut summary = Summary {
@@ -657,14 +652,14 @@ fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Pat
     for i in 0..(motion_seconds() / cycle).round() as usize {
         let t = i as f64 * cycle;
         let q0 = c.command();
+        let start = c.splice_state();
         let (cmd, info) = match c.step(t, &q) {
             Ok(r) => r,
             Err(e) => panic!("step: {e}"),
         };
         if info.solved {
             summary.controller.push(info.solve_seconds);
-            let v = (history[0] - history[1]) / cycle;
-            let a = (v - (history[1] - history[2]) / cycle) / cycle;
+            let (v, a) = (start.v, start.a);
             let u1 = v - a * (0.5 * dt);
             let u_prev = [u1, u1 - a * dt];
             let tau = solver.nlp().stage_times().to_vec();
@@ -713,7 +708,6 @@ fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Pat
             }
             items.push(e.json);
         }
-        history = [cmd, history[0], history[1]];
         q = cmd;
     }
     let problem = solver.nlp();
