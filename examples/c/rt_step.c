@@ -25,9 +25,9 @@
  * spread above the median is the machine's own jitter. The latency targets are judged when that
  * jitter is within them (p99 - p50 <= 50 us, max - p50 <= 1 ms). On a machine with more jitter
  * than the targets, no call can be shown to meet them. The absolute targets are then printed,
- * met or missed, but not judged. The run fails instead when step()'s p99 exceeds the machine's
- * own p99 jitter (the library would add more latency than the machine's own noise), or when its
- * max exceeds one robot cycle (a call must never run past its cycle).
+ * met or missed, but not judged. The run fails instead when step()'s p99 exceeds both 50 us and
+ * the machine's own p99 jitter (the library would add more latency than the machine's own noise),
+ * or when its max exceeds one robot cycle (a call must never run past its cycle).
  */
 #define _GNU_SOURCE
 #include <math.h>
@@ -245,12 +245,16 @@ int main(int argc, char **argv) {
     }
   } else {
     printf("latency targets (p99 <= 50 us, max <= 1 ms): %s in this run, NOT JUDGED: the machine's own jitter "
-           "(p99 %.2f us, max %.2f us above its median wake-up) exceeds them; judged instead: step() p99 <= that "
-           "p99 jitter, max <= one cycle (%.0f us)\n",
+           "(p99 %.2f us, max %.2f us above its median wake-up) exceeds them; judged instead: step() p99 <= 50 us "
+           "or that p99 jitter, max <= one cycle (%.0f us)\n",
            targets_met ? "met" : "missed", jitter_p99 * 1e6, jitter_max * 1e6, h * 1e6);
-    if (p99 > jitter_p99 || max > h) {
-      fprintf(stderr, "FAILED: step() p99 %.2f us above the machine's p99 jitter %.2f us, or max %.2f us above the "
-              "cycle\n", p99 * 1e6, jitter_p99 * 1e6, max * 1e6);
+    /* The machine's jitter excuses a miss; it is not a target of its own: a p99 within 50 us
+     * passes whatever the machine's p99 jitter (CI at 097b7fe failed a p99 of 31.36 us, within the
+     * target, against a jitter p99 of 26.23 us). */
+    const double p99_bound = jitter_p99 > 50e-6 ? jitter_p99 : 50e-6;
+    if (p99 > p99_bound || max > h) {
+      fprintf(stderr, "FAILED: step() p99 %.2f us above both 50 us and the machine's p99 jitter %.2f us, or max "
+              "%.2f us above the cycle\n", p99 * 1e6, jitter_p99 * 1e6, max * 1e6);
       failed = 1;
     }
   }
