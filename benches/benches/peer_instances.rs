@@ -395,6 +395,25 @@ fn sqp_solve<P: Shadow + HorizonOcp + Staged + Clone>(
     (json, seconds, converged)
 }
 
+/// The instance's `sqp` member (empty without an SQP shadow): [`sqp_solve`] on the instance the
+/// IPOPT shadow `solver` is about to solve, from its start, counted in `summary`.
+fn sqp_member<P: Shadow + HorizonOcp + Staged + Clone>(
+    sqp: Option<&mut SqpSolver<P>>,
+    solver: &Solver<P>,
+    warm: bool,
+    repeat: usize,
+    summary: &mut Summary,
+) -> String {
+    let Some(sqp) = sqp else {
+        return String::new();
+    };
+    let start = solver.point().clone();
+    let (json, seconds, converged) = sqp_solve(sqp, solver.nlp(), &start, warm, repeat);
+    summary.sqp.push(seconds);
+    summary.sqp_failed += usize::from(!converged);
+    json
+}
+
 /// The spheres and band of a case, as `paper_controller` sets them.
 fn case_scene(case: Case, reference: &Reference, robot: &Robot) -> (Vec<Sphere>, (f64, f64)) {
     let spheres = if case == Case::NoObstacle {
@@ -502,16 +521,7 @@ fn run(case: Case, formulation: Formulation, k: usize, out: &std::path::Path, re
                     false
                 }
             };
-            let extra = match sqp.as_mut() {
-                Some(sqp) => {
-                    let start = solver.point().clone();
-                    let (json, seconds, converged) = sqp_solve(sqp, solver.nlp(), &start, warm, repeat);
-                    summary.sqp.push(seconds);
-                    summary.sqp_failed += usize::from(!converged);
-                    json
-                }
-                None => String::new(),
-            };
+            let extra = sqp_member(sqp.as_mut(), &solver, warm, repeat, &mut summary);
             let e = solve_and_export(&mut solver, items.len(), warm, &spheres, repeat, &extra);
             summary.shadow.push(e.seconds);
             summary.shadow_iterations.push(e.iterations);
@@ -687,16 +697,7 @@ fn run_full(case: Case, formulation: Formulation, k: usize, out: &std::path::Pat
                 }
             };
             *solver.point_mut() = point;
-            let extra = match sqp.as_mut() {
-                Some(sqp) => {
-                    let start = solver.point().clone();
-                    let (json, seconds, converged) = sqp_solve(sqp, solver.nlp(), &start, warm, repeat);
-                    summary.sqp.push(seconds);
-                    summary.sqp_failed += usize::from(!converged);
-                    json
-                }
-                None => String::new(),
-            };
+            let extra = sqp_member(sqp.as_mut(), &solver, warm, repeat, &mut summary);
             let e = solve_and_export(&mut solver, items.len(), warm, &spheres, repeat, &extra);
             summary.shadow.push(e.seconds);
             summary.shadow_iterations.push(e.iterations);
