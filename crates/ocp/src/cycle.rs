@@ -381,7 +381,9 @@ pub struct CycleController {
     covered: bool,
     /// Time of the envelope's state.
     t_command: f64,
-    /// Commands in a row whose planned joints the envelope passed unchanged.
+    /// Commands in a row whose planned joints the envelope followed ([`Step::followed`]).
+    ///
+    /// [`Step::followed`]: crate::envelope::Step::followed
     exact_run: u32,
     last_time: f64,
     last_report: Option<SolveReport>,
@@ -474,8 +476,9 @@ impl CycleController {
 
     /// The state a solve from the last command starts from: [`state`](Self::state), except
     /// where the last three commands of the planned joints were the followed plan's own
-    /// samples, passed by the envelope unchanged: there the stream is that plan's spline, and its
-    /// velocity and acceleration at the command's time are the plan's.
+    /// samples, which the envelope followed (to rounding, and to its near misses at a limit:
+    /// [`Step::followed`](crate::envelope::Step::followed)): there the stream is that plan's
+    /// spline, and its velocity and acceleration at the command's time are the plan's.
     ///
     /// Why: the envelope's velocity and acceleration are backward differences over the cycle,
     /// which lag a smooth motion by about half a cycle and one cycle. Every solve fixes its first
@@ -486,6 +489,11 @@ impl CycleController {
     /// and `dt` 4 ms was 1.01 m off its path at worst, with every backend; `docs/ocp.md`,
     /// "Re-solving every robot cycle"). Where the envelope changed a command, the stream is not
     /// the plan's, and the differences are kept.
+    ///
+    /// A plan that rides a jerk limit meets it only to its solver's tolerance, so its samples
+    /// are a rounding over the limit. When those counted as changed, the obstacle scenes (whose
+    /// plans ride the limits) spliced from the differences at almost every solve and left the
+    /// plans with every backend (`docs/ocp.md`, "Re-solving every robot cycle with obstacles").
     pub fn splice_state(&self) -> CommandState {
         let mut s = self.state();
         if self.exact_run >= 3
@@ -705,7 +713,7 @@ impl CycleController {
                     Wrist::Planned => (q, u, acc),
                 };
                 let step = self.envelope.step_with_acceleration(&target, &u, &acc);
-                let exact = (0..self.wrist.planned_joints()).all(|i| step.q[i] == target[i]);
+                let exact = step.followed[..self.wrist.planned_joints()].iter().all(|&f| f);
                 self.exact_run = if exact { self.exact_run.saturating_add(1) } else { 0 };
                 // Splicing a new solution onto the running command costs the envelope a few
                 // 1e-5 rad; only a real intervention is reported.

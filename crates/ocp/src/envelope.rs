@@ -63,6 +63,9 @@
 //!    a target *held still* (the same position as in the last call, zero feed-forward) asks for
 //!    rest there, so it is landed on only if holding it for the next two cycles is admissible too;
 //!    otherwise the last cycles of an approach would land with speed left and turn back.
+//!    A `j*` within `1e-4 J` of `J(x)` (`NEAR_MISS`) is followed at the nearest end of `J(x)`,
+//!    within `1e-4 J h³` of the target: a plan that rides a limit meets it only to its solver's
+//!    tolerance.
 //! 2. **Tracking.** Otherwise the target is treated as moving at its feed-forward velocity `v_t`
 //!    and acceleration `a_t` (clamped to `±V`, `±A`; zero unless given). The jerk in `J(x)` that
 //!    puts the *relative* stopping point on the target, `q' - q_t + end(v' - v_t, a' - a_t) = 0`,
@@ -108,6 +111,14 @@ const ROOT_TOLERANCE: f64 = 1e-9;
 /// Iteration cap of the root brackets. Every third iteration bisects, so the cap guarantees a
 /// bracket of `2^-33` of the initial width; regula falsi usually converges in under ten.
 const ROOT_ITERATIONS: usize = 100;
+
+/// How far, relative to the jerk limit, a target's exact jerk `j*` may lie outside the admissible
+/// interval and still be followed at the interval's nearest end (moving the command by at most
+/// `NEAR_MISS · J h³`, 7e-10 rad for the TX2-90's first joint at 4 ms) instead of by the tracking
+/// rule. A plan that rides a jerk limit meets it only to its solver's tolerance (IPOPT relaxes
+/// every bound by 1e-8 relative); such a target missed rule 1 by rounding, and the tracking rule
+/// then turned full jerk into full jerk of the other sign.
+const NEAR_MISS: f64 = 1e-4;
 
 /// How many ulps [`Axis::emit`] may move a command to undo rounding. One or two suffice; more
 /// would mean the interval was wrong, which must not be hidden.
@@ -155,6 +166,9 @@ pub struct Step {
     /// changed, a target was not finite, or (for [`LimitEnvelope::stop`]) the arm is not yet at
     /// rest.
     pub limited: bool,
+    /// Per joint: the target was followed by rule 1 of the module docs, landed on or, for a near
+    /// miss, within `1e-4 J h³` of it (false for [`LimitEnvelope::stop`]).
+    pub followed: [bool; JOINTS],
 }
 
 /// The per-joint limit envelope at the robot cycle; see the [module docs](self).
@@ -328,6 +342,7 @@ impl LimitEnvelope {
             };
         }
         let mut limited = false;
+        let mut followed = [false; JOINTS];
         for i in 0..JOINTS {
             let (axis, x) = (&self.axes[i], self.joints[i]);
             let admissible = axis.admissible(&x);
@@ -340,23 +355,29 @@ impl LimitEnvelope {
             };
             // A target held still is a request to come to rest on it: land only if rest follows.
             let held = self.last_target[i] == Some(target_q[i]) && v_t == 0.0;
-            let lands = admissible.contains(axis.exact_jerk(&x, q_t))
+            let j_star = axis.exact_jerk(&x, q_t);
+            let lands = admissible.contains(j_star)
                 && (!held || {
                     let y = x.commit(q_t, axis.h);
                     axis.can_hold(&y, &axis.admissible(&y))
                 });
             self.last_target[i] = Some(target_q[i]);
+            let near = !lands && !held && admissible.distance(j_star) <= NEAR_MISS * axis.j_max;
             let q = if lands {
                 q_t
+            } else if near {
+                x.advance(admissible.clamp(j_star), axis.h).q
             } else {
                 x.advance(axis.track(&x, &admissible, q_t, v_t, a_t), axis.h).q
             };
             self.joints[i] = axis.emit(&x, q);
             limited |= self.joints[i].q != target_q[i];
+            followed[i] = (lands || near) && q_t == target_q[i];
         }
         Step {
             q: self.position(),
             limited,
+            followed,
         }
     }
 
@@ -379,6 +400,7 @@ impl LimitEnvelope {
         Step {
             q: self.position(),
             limited: !self.is_at_rest(),
+            followed: [false; JOINTS],
         }
     }
 
@@ -627,6 +649,16 @@ impl Interval {
         self.lo <= j && j <= self.hi
     }
 
+    /// The point of the interval nearest to `j`.
+    fn clamp(&self, j: f64) -> f64 {
+        j.clamp(self.lo, self.hi)
+    }
+
+    /// How far `j` lies outside the interval (0 inside).
+    fn distance(&self, j: f64) -> f64 {
+        (self.lo - j).max(j - self.hi).max(0.0)
+    }
+
     /// Intersects with `[lo, hi]`; if they are disjoint, keeps the end nearest to it.
     fn meet(&mut self, lo: f64, hi: f64) {
         if hi < self.lo {
@@ -873,7 +905,14 @@ mod tests {
         assert!(env.is_at_rest());
         // Holding after a reset emits q exactly, unlimited.
         let step = env.step(&q, &Vector6::zeros());
-        assert_eq!(step, Step { q, limited: false });
+        assert_eq!(
+            step,
+            Step {
+                q,
+                limited: false,
+                followed: [true; JOINTS]
+            }
+        );
 
         let outside = Vector6::new(10.0, -10.0, f64::NAN, 0.0, f64::INFINITY, 0.0);
         env.reset(&outside);
@@ -1279,6 +1318,44 @@ mod tests {
         assert_eq!(env.position(), q2);
     }
 
+    /// A plan that rides the jerk limit meets it only to its solver's tolerance. A target stream
+    /// 1e-8 over the limit (IPOPT's `bound_relax_factor`) is followed at the limit, within
+    /// rounding: its exact jerk missed the admissible interval by 1e-8 J, and the tracking rule
+    /// took over and turned full jerk into full jerk of the other sign (1.5e-5 rad off in one
+    /// cycle, in the closed loop of `docs/ocp.md`, "Re-solving every robot cycle with obstacles";
+    /// 1.3 mrad after these ten cycles).
+    #[test]
+    fn a_target_a_rounding_over_the_jerk_limit_is_followed_at_the_limit() {
+        let l = tx2();
+        let mut env = envelope();
+        // Mid-motion, as in that loop: accelerating at 0.6 A, at half speed, and the new plan
+        // takes the acceleration down at full jerk (1e-8 over). Its continuous state at the
+        // splice continues the stream's differences (`v + h a / 2`, `a`).
+        let joints: [Joint; JOINTS] = std::array::from_fn(|i| Joint {
+            q: 0.1 * i as f64 - 0.2,
+            v: 0.5 * l.velocity[i],
+            a: 0.6 * l.acceleration[i],
+        });
+        env.joints = joints;
+        let mut monitor = Monitor::at_state(&l, DT, &joints);
+        let over = 1.0 + 1e-8;
+        let mut worst = 0.0_f64;
+        for k in 1..=10 {
+            let t = k as f64 * DT;
+            let (mut q_t, mut v_t, mut a_t) = (Vector6::zeros(), Vector6::zeros(), Vector6::zeros());
+            for (i, x) in joints.iter().enumerate() {
+                let (v0, a0, j) = (x.v + 0.5 * DT * x.a, x.a, -over * l.jerk[i]);
+                q_t[i] = x.q + v0 * t + a0 * t * t / 2.0 + j * t * t * t / 6.0;
+                v_t[i] = v0 + a0 * t + j * t * t / 2.0;
+                a_t[i] = a0 + j * t;
+            }
+            let step = env.step_with_acceleration(&q_t, &v_t, &a_t);
+            monitor.push(&step.q).unwrap();
+            worst = worst.max((step.q - q_t).amax());
+        }
+        assert!(worst <= 1e-9, "{worst} rad off the target");
+    }
+
     /// The same reference, but starting a quarter of a degree off: the envelope must catch up and
     /// then pass it through.
     #[test]
@@ -1438,7 +1515,14 @@ mod tests {
         let q = Vector6::new(0.5, 0.1, -0.2, 0.3, 0.0, 1.0);
         env.reset(&q);
         let step = env.stop();
-        assert_eq!(step, Step { q, limited: false });
+        assert_eq!(
+            step,
+            Step {
+                q,
+                limited: false,
+                followed: [false; JOINTS]
+            }
+        );
     }
 
     #[test]

@@ -9,7 +9,7 @@ mod common;
 use common::*;
 use nalgebra::Vector3;
 use nmpc_kinematics::Robot;
-use nmpc_ocp::{Nmpc, flags};
+use nmpc_ocp::{ControllerSettings, Nmpc, SolverKind, SqpMode, flags};
 
 /// Radius of the obstacle, m (widened by the wrist reach, 0.25 m, to 0.30 m).
 const RADIUS: f64 = 0.05;
@@ -46,7 +46,11 @@ struct Outcome {
 }
 
 fn scenario<O: Ocp>(z: f64, band: Option<(f64, f64)>) -> Outcome {
-    let (mut c, q0) = paper_controller_of::<O>(deterministic(), z);
+    scenario_with::<O>(deterministic(), z, band)
+}
+
+fn scenario_with<O: Ocp>(settings: ControllerSettings, z: f64, band: Option<(f64, f64)>) -> Outcome {
+    let (mut c, q0) = paper_controller_of::<O>(settings, z);
     let robot = c.robot().clone();
     let center = sphere_center(&c);
     let widened = RADIUS + robot.wrist_reach();
@@ -171,6 +175,10 @@ fn static_sphere_on_the_path_is_avoided<O: Ocp>() {
 }
 
 fn height_band_is_held_with_the_sphere<O: Ocp>() {
+    band_and_sphere_hold::<O>(deterministic(), "band");
+}
+
+fn band_and_sphere_hold<O: Ocp>(settings: ControllerSettings, label: &str) {
     // The paper's Section 4.3 b runs the motion 40 mm lower, which puts the start wrist point
     // inside the band.
     let z = -0.445;
@@ -181,7 +189,7 @@ fn height_band_is_held_with_the_sphere<O: Ocp>() {
         "start wrist z {} outside the band",
         start.z
     );
-    let o = scenario::<O>(z, Some(BAND));
+    let o = scenario_with::<O>(settings, z, Some(BAND));
     let band_violation = |k: &common::Cycle| {
         let w = o.robot.wrist_point(&arm(&k.q)).z;
         (BAND.0 - w).max(w - BAND.1)
@@ -193,7 +201,7 @@ fn height_band_is_held_with_the_sphere<O: Ocp>() {
         .max_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap();
     println!(
-        "[band] start wrist z {:.4} m; max band violation {:.4} mm at t = {worst_t:.3} s (negative: inside)",
+        "[{label}] start wrist z {:.4} m; max band violation {:.4} mm at t = {worst_t:.3} s (negative: inside)",
         start.z,
         worst * 1e3
     );
@@ -204,7 +212,7 @@ fn height_band_is_held_with_the_sphere<O: Ocp>() {
         .map(|k| (k.t, o.robot.wrist_point(&arm(&k.q)).z, flag_names(k.info.flags)))
         .take(5)
         .collect();
-    let mut failures = check_common(&o, z, "band");
+    let mut failures = check_common(&o, z, label);
     if !outside.is_empty() {
         failures.push(format!("wrist outside the height band, first cycles: {outside:?}"));
     }
@@ -215,6 +223,21 @@ for_both_ocps!(
     static_sphere_on_the_path_is_avoided,
     height_band_is_held_with_the_sphere,
 );
+
+/// The sphere and the band with a solve every other robot cycle (control horizon 8 ms, the
+/// default 10 ms grid), the real-time iteration. A plan that rides a jerk limit meets it only to
+/// the solver's tolerance; before the envelope followed such a target at the limit
+/// (`NEAR_MISS` in `envelope.rs`), its tracking rule threw the command off the plan at nearly
+/// every splice, the solves started from the lagging differences, and the arm left the plan
+/// (`docs/ocp.md`, "Re-solving every robot cycle with obstacles").
+#[test]
+fn band_and_sphere_hold_when_every_other_cycle_solves() {
+    let mut settings = deterministic();
+    settings.control_horizon = 2.0 * settings.cycle;
+    settings.ocp.solver = SolverKind::Sqp;
+    settings.ocp.sqp.mode = SqpMode::Rti;
+    band_and_sphere_hold::<nmpc_ocp::Problem>(settings, "band, every other cycle");
+}
 
 /// Issue 17, item 1, in synchronous mode: the sphere on the path with the real 30 ms deadline.
 /// Solves next to it need more than the deadline; before the fix each cut solve counted towards

@@ -16,7 +16,7 @@
 mod common;
 
 use common::*;
-use nalgebra::Vector3;
+use nalgebra::{Vector3, Vector6};
 use nmpc_ocp::ipopt::{Point, SolveReport, Solver};
 use nmpc_ocp::{ControllerSettings, Formulation, Nmpc, OcpSettings, OcpSolver, SolverKind, SqpMode, SqpSolver};
 use std::cell::RefCell;
@@ -469,6 +469,10 @@ thread_local! {
     static FEEDBACKS: RefCell<Vec<Feedback>> = const { RefCell::new(Vec::new()) };
 }
 
+/// How far [`SplitTwin`] moves the first input from the predicted start before it prepares,
+/// rad/s per joint: about the change of one cycle at half the acceleration limit.
+const PREDICTION_ERROR: f64 = 0.01;
+
 /// `mode = "rti"`, prepared ([`OcpSolver::prepare`]), drives the controller; each feedback phase
 /// is also made by an unprepared RTI solve from the same point and instance.
 struct SplitTwin<O: Ocp> {
@@ -484,7 +488,21 @@ impl<O: Ocp> OcpSolver<O> for SplitTwin<O> {
         })
     }
 
-    forward_solver!(prepared, O, prepare);
+    forward_solver!(prepared, O);
+
+    fn prepares(&self) -> bool {
+        OcpSolver::prepares(&self.prepared)
+    }
+
+    /// Prepares at a start the actual one is not: the predicted first input moved by
+    /// [`PREDICTION_ERROR`], so that every feedback has to carry its own start into the
+    /// prepared QP. (The controller's predictions are exact to 1e-12 where the commands follow
+    /// the plan, `CycleController::splice_state`, and would test nothing.)
+    fn prepare(&mut self) {
+        let u0 = OcpSolver::ocp(&self.prepared).input_before() + Vector6::repeat(PREDICTION_ERROR);
+        OcpSolver::ocp_mut(&mut self.prepared).fix_first_input(&u0).unwrap();
+        OcpSolver::prepare(&mut self.prepared);
+    }
 
     fn solve(&mut self, warm: bool, deadline: Option<Instant>) -> SolveReport {
         OcpSolver::solve(&mut self.prepared, warm, deadline)
@@ -519,18 +537,18 @@ impl<O: Ocp> OcpSolver<O> for SplitTwin<O> {
 /// The real-time iteration's preparation phase (issue 15): the Jacobian and the Hessian are made
 /// at the predicted start, after the previous feedback, and the feedback phase puts the actual
 /// initial state and first input into the rows and the gradient. In the closed loops next to the
-/// sphere (with and without the band) every solve after the first is prepared and starts
-/// elsewhere than predicted.
+/// sphere (with and without the band) every solve after the first is prepared, and
+/// [`SplitTwin`] prepares each at a first input [`PREDICTION_ERROR`] off the predicted one.
 /// * The decomposed OCP fixes `q_0` and `u_0` by bounds, and they enter only rows that are linear
 ///   in them (the dynamics, acceleration and jerk rows of the first stages) and no second
 ///   derivative: its prepared QP is the unprepared one at the actual start, and so is its step,
-///   to 1e-9, however far the actual start is from the predicted one.
+///   to the QP's accuracy on data equal to rounding, however far the actual start is from the
+///   predicted one: 1e-8 (measured: 3.2e-9 with starts up to 0.15 rad/s off, the same as with
+///   exact predictions).
 /// * The full OCP's rows are not all linear in its start: its step differs from the unprepared
 ///   one by the stale linearisation, at most `1e-3` times the start's change plus `1e-9` of
-///   rounding (measured: 4e-4; a prepared Hessian with `1e-6 I` added gives 1e-2). Since the
-///   synchronous solves start from the plan's own velocity and acceleration
-///   (`CycleController::splice_state`), a start can be where the preparation predicted it to
-///   1e-12, and then the steps agree to rounding (measured: 3.2e-11).
+///   rounding (measured: 4e-4 when the starts came from lagging differences; a prepared Hessian
+///   with `1e-6 I` added gives 1e-2; with the first input alone moved, 5e-10).
 fn rti_preparation_is_the_unprepared_iteration<O: Ocp>() {
     for scene in [Scene::Sphere, Scene::SphereAndBand] {
         let mut s = deterministic();
@@ -568,7 +586,7 @@ fn rti_preparation_is_the_unprepared_iteration<O: Ocp>() {
         assert!(moved > 0, "no feedback had a start of its own");
         if O::NAME == "decomposed" {
             assert!(
-                worst <= 1e-9,
+                worst <= 1e-8,
                 "the prepared step differs from the unprepared one by {worst}"
             );
         } else {
