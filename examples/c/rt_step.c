@@ -47,6 +47,9 @@
 #include "heap_counter.h"
 
 /* ---- the run ----------------------------------------------------------------------------- */
+/* The latency targets of step(), s: p99 and max. */
+static const double P99_TARGET = 50e-6, MAX_TARGET = 1e-3;
+
 static void tool_down(double x, double y, double z, double pose[16]) {
   const double m[16] = {-1, 0, 0, x, 0, 1, 0, y, 0, 0, -1, z, 0, 0, 0, 1};
   memcpy(pose, m, sizeof m);
@@ -234,8 +237,8 @@ int main(int argc, char **argv) {
   /* The machine's own jitter: the lateness above its median (a constant offset, such as a
    * virtualised timer's, is not jitter). */
   const double jitter_p99 = late_p99 - late_p50, jitter_max = late_max - late_p50;
-  const int targets_met = p99 <= 50e-6 && max <= 1e-3;
-  if (jitter_p99 <= 50e-6 && jitter_max <= 1e-3) {
+  const int targets_met = p99 <= P99_TARGET && max <= MAX_TARGET;
+  if (jitter_p99 <= P99_TARGET && jitter_max <= MAX_TARGET) {
     printf("latency targets (p99 <= 50 us, max <= 1 ms): judged (the machine's jitter p99 %.2f us, max %.2f us is "
            "within them): %s\n",
            jitter_p99 * 1e6, jitter_max * 1e6, targets_met ? "met" : "missed");
@@ -251,7 +254,7 @@ int main(int argc, char **argv) {
     /* The machine's jitter excuses a miss; it is not a target of its own: a p99 within 50 us
      * passes whatever the machine's p99 jitter (CI at 097b7fe failed a p99 of 31.36 us, within the
      * target, against a jitter p99 of 26.23 us). */
-    const double p99_bound = jitter_p99 > 50e-6 ? jitter_p99 : 50e-6;
+    const double p99_bound = jitter_p99 > P99_TARGET ? jitter_p99 : P99_TARGET;
     if (p99 > p99_bound || max > h) {
       fprintf(stderr, "FAILED: step() p99 %.2f us above both 50 us and the machine's p99 jitter %.2f us, or max "
               "%.2f us above the cycle\n", p99 * 1e6, jitter_p99 * 1e6, max * 1e6);

@@ -470,7 +470,8 @@ thread_local! {
 }
 
 /// How far [`SplitTwin`] moves the first input from the predicted start before it prepares,
-/// rad/s per joint: about the change of one cycle at half the acceleration limit.
+/// rad/s per joint: about the velocity change of one 4 ms cycle at a quarter of the
+/// acceleration limit (0.009–0.014 rad/s for the TX2-90's arm joints).
 const PREDICTION_ERROR: f64 = 0.01;
 
 /// `mode = "rti"`, prepared ([`OcpSolver::prepare`]), drives the controller; each feedback phase
